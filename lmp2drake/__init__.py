@@ -1,0 +1,1 @@
+"""lmp2drake: vehicle dynamics of winged race cars on Drake."""

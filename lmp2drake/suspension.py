@@ -1,0 +1,192 @@
+"""Suspension setup and forces: corner springs/dampers, third (heave) elements and ARBs.
+
+:func:`suspension_setup` turns the car parameters and the hardpoint kinematics
+(:mod:`lmp2drake.kinematics`) into the rates that act in the plant:
+
+- each corner has a prismatic wheel-travel joint with coordinate ``q`` (m) along a unit axis
+  ``a`` in the chassis frame V, inclined along the kinematic swing-arm direction so that the
+  roll centre and the anti-dive/anti-squat of the hardpoints act in the plant. Vertical wheel
+  travel is ``z = a_z q``;
+- the corner spring (k, MR) acts on ``q`` with stiffness ``k MR^2 a_z^2`` and carries the
+  static corner load at design ride height (preload);
+- the nonlinear corner damper acts on the shaft velocity ``MR a_z qdot``;
+- the third spring/damper acts on the heave stroke ``MR3 (z_L + z_R) / 2``;
+- the ARB, a blade of torsional stiffness K, acts on ``z_L - z_R`` with stiffness
+  ``K (dtheta/d(z_L - z_R))^2``; in the plant it is a Drake ``LinearBushingRollPitchYaw``.
+
+Plain functions here are shared by the :class:`SuspensionForces` system and the fused car
+force system.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .car import AxleParams, CarParams, damper_force
+
+GRAVITY = 9.81  # m/s^2, standard value used throughout
+CORNERS = ("fl", "fr", "rl", "rr")
+
+
+@dataclass(frozen=True)
+class CornerSetup:
+    """One corner of the plant, in the chassis (vehicle) frame V."""
+
+    name: str
+    axle: str                      # "front" | "rear"
+    side: int                      # +1 left, -1 right
+    wheel_centre_V: tuple[float, float, float]   # m, at design ride
+    travel_axis_V: tuple[float, float, float]    # unit, wheel-centre motion in bump
+    spring_rate_q_N_per_m: float   # on the joint coordinate q
+    spring_ref_q_m: float          # q at which the spring force is zero
+    damper_ratio: float            # shaft velocity per joint velocity (MR a_z)
+    damper_table: tuple[tuple[float, ...], tuple[float, ...]]  # (m/s, N), scaled
+    static_load_N: float           # vertical tyre load at rest, no aero
+    camber_poly: tuple[float, ...]  # camber (rad) = sum c_i z^i, z vertical travel (m), ISO sign
+    toe_poly: tuple[float, ...]     # toe (rad, + = toe-in) = sum c_i z^i
+
+
+@dataclass(frozen=True)
+class AxleSetup:
+    """Axle-level quantities (per axle, both wheels)."""
+
+    name: str
+    track_m: float
+    wheel_rate_N_per_m: float       # vertical, one wheel, corner spring only
+    motion_ratio_spring: float
+    motion_ratio_third: float
+    motion_ratio_arb_link: float
+    arb_blade_rad_per_m: float      # blade twist per metre of (z_L - z_R)
+    third_rate_N_per_m: float       # k3 MR3^2 on the heave stroke (z_L + z_R)/2 ... per axle
+    third_damping_Ns_per_m: float   # c3 MR3^2, same coordinate
+    arb_rate_N_per_m: float         # on (z_L - z_R)
+    roll_centre_height_m: float
+    anti_fraction: float            # anti-dive (front) / anti-squat (rear), 0..1
+    axis_a_z: float                 # vertical component of the travel axis
+
+
+@dataclass(frozen=True)
+class SuspensionSetup:
+    corners: tuple[CornerSetup, CornerSetup, CornerSetup, CornerSetup]
+    front: AxleSetup
+    rear: AxleSetup
+    wheelbase_m: float
+
+    def axle(self, name: str) -> AxleSetup:
+        return self.front if name == "front" else self.rear
+
+
+def poly_eval(coeffs: tuple[float, ...], x: float) -> float:
+    """Horner evaluation of sum c_i x^i."""
+    acc = 0.0
+    for c in reversed(coeffs):
+        acc = acc * x + c
+    return acc
+
+
+def corner_damper_force_q(corner: CornerSetup, qdot: float) -> float:
+    """Generalised force (N) on the travel joint from the corner damper."""
+    return -corner.damper_ratio * damper_force(corner.damper_table, corner.damper_ratio * qdot)
+
+
+def third_element_forces_q(axle: AxleSetup, qL: float, qR: float, qdotL: float,
+                           qdotR: float) -> float:
+    """Generalised force (N) on each travel joint of the axle from the third spring/damper.
+
+    The third element sees the heave travel h = (z_L + z_R)/2 with z = a_z q; its energy is
+    1/2 k3' h^2 and its dissipation c3' hdot^2, with k3' = k3 MR3^2 (N/m on h). The
+    force on each joint is dh/dq_i = a_z/2 times the element force; it is the same on both.
+    """
+    a = axle.axis_a_z
+    h = 0.5 * a * (qL + qR)
+    hdot = 0.5 * a * (qdotL + qdotR)
+    return -0.5 * a * (axle.third_rate_N_per_m * h + axle.third_damping_Ns_per_m * hdot)
+
+
+@dataclass(frozen=True)
+class AxleGeometry:
+    """What the plant needs from the hardpoint kinematics of one axle (left side, frame V).
+
+    Built by :func:`lmp2drake.kinematics` results through :func:`axle_geometry`.
+    """
+
+    wheel_centre_V: tuple[float, float, float]
+    travel_axis_V: tuple[float, float, float]
+    motion_ratio_spring: float
+    motion_ratio_third: float
+    motion_ratio_arb_link: float
+    arb_blade_rad_per_m: float
+    roll_centre_height_m: float
+    anti_fraction: float
+    camber_poly: tuple[float, ...]
+    toe_poly: tuple[float, ...]
+
+
+def static_axle_loads(car: CarParams) -> tuple[float, float]:
+    """Static vertical load (N) on one front and one rear tyre, no aero."""
+    ch = car.chassis
+    wheelbase = car_wheelbase(car)
+    front_frac = 1.0 - ch.cog_behind_front_axle_m / wheelbase
+    sprung_front = 0.5 * ch.mass_kg * GRAVITY * front_frac
+    sprung_rear = 0.5 * ch.mass_kg * GRAVITY * (1.0 - front_frac)
+    return (sprung_front + car.front.wheel_mass_kg * GRAVITY,
+            sprung_rear + car.rear.wheel_mass_kg * GRAVITY)
+
+
+def car_wheelbase(car: CarParams) -> float:
+    from .kinematics import load_hardpoints  # local: keeps this module import-light
+    f = load_hardpoints(car.front.hardpoints)
+    r = load_hardpoints(car.rear.hardpoints)
+    return _wheel_centre_V(r)[0] * -1.0 + _wheel_centre_V(f)[0]
+
+
+def _wheel_centre_V(hp) -> tuple[float, float, float]:
+    x, y, z = hp.point("wheel_centre")
+    return (-x, -y, z)
+
+
+def suspension_setup(car: CarParams, front: AxleGeometry, rear: AxleGeometry) -> SuspensionSetup:
+    """Rates and preloads on the plant's joint coordinates, from parameters and kinematics."""
+    load_f, load_r = static_axle_loads(car)
+    corners = []
+    axles = {}
+    for axle_name, geo, load in (("front", front, load_f), ("rear", rear, load_r)):
+        ap: AxleParams = getattr(car, axle_name)
+        a_z = geo.travel_axis_V[2]
+        mr = geo.motion_ratio_spring
+        k = ap.spring_N_per_mm * 1e3
+        k_q = k * mr * mr * a_z * a_z
+        sprung_load = load - ap.wheel_mass_kg * GRAVITY
+        q_ref = -sprung_load * a_z / k_q
+        table = ap.damper.si_table(ap.damper_scale)
+        for side in (+1, -1):
+            name = ("f" if axle_name == "front" else "r") + ("l" if side > 0 else "r")
+            wc = (geo.wheel_centre_V[0], side * geo.wheel_centre_V[1], geo.wheel_centre_V[2])
+            axis = (geo.travel_axis_V[0], side * geo.travel_axis_V[1], geo.travel_axis_V[2])
+            corners.append(CornerSetup(
+                name=name, axle=axle_name, side=side, wheel_centre_V=wc, travel_axis_V=axis,
+                spring_rate_q_N_per_m=k_q, spring_ref_q_m=q_ref, damper_ratio=mr * a_z,
+                damper_table=table, static_load_N=load,
+                camber_poly=tuple(c + (math.radians(ap.static_camber_deg) if i == 0 else 0.0)
+                                  for i, c in enumerate(geo.camber_poly)),
+                toe_poly=tuple(c + (math.radians(ap.static_toe_deg) if i == 0 else 0.0)
+                               for i, c in enumerate(geo.toe_poly)),
+            ))
+        mr3 = geo.motion_ratio_third
+        blade = geo.arb_blade_rad_per_m
+        arb_K = math.degrees(ap.arb_Nm_per_deg)  # Nm/deg -> Nm/rad
+        axles[axle_name] = AxleSetup(
+            name=axle_name, track_m=2.0 * geo.wheel_centre_V[1], wheel_rate_N_per_m=k * mr * mr,
+            motion_ratio_spring=mr, motion_ratio_third=mr3,
+            motion_ratio_arb_link=geo.motion_ratio_arb_link, arb_blade_rad_per_m=blade,
+            third_rate_N_per_m=ap.third_spring_N_per_mm * 1e3 * mr3 * mr3,
+            third_damping_Ns_per_m=ap.third_damper_Ns_per_mm * 1e3 * mr3 * mr3,
+            arb_rate_N_per_m=arb_K * blade * blade,
+            roll_centre_height_m=geo.roll_centre_height_m, anti_fraction=geo.anti_fraction,
+            axis_a_z=a_z,
+        )
+    order = {n: i for i, n in enumerate(CORNERS)}
+    corners.sort(key=lambda c: order[c.name])
+    wheelbase = corners[0].wheel_centre_V[0] - corners[2].wheel_centre_V[0]
+    return SuspensionSetup(corners=tuple(corners), front=axles["front"], rear=axles["rear"],
+                           wheelbase_m=wheelbase)

@@ -1,0 +1,294 @@
+"""Pacejka-89 tyre model: the pure-slip formula, combined slip, vertical model and SI interface.
+
+One formula, every caller: the four-tyre LeafSystem, the regression code (``tyre_fit``) and the
+plots all call the functions below. Each Pac89 function takes ``xp=math`` (plain floats, fast)
+or ``xp=numpy`` (arrays), so the equations exist exactly once.
+
+Pac89 units inside the formula (dissertation eqs 3.1-3.15): vertical load ``fz_kN`` in kN,
+slip angle and camber in degrees, longitudinal slip in percent, forces in N, moment in N m.
+
+Frames and signs (also in ``docs/assumptions.d/tyres.md``)
+----------------------------------------------------------
+Wheel frame (ISO 8855 axes): origin at the contact point, x along the wheel heading in the
+ground plane, y to the left, z along the road normal (up). Forces and moments are returned
+in this frame.
+
+- ``alpha`` (slip angle): ``alpha = atan2(-v_y, |v_x|)`` with ``v`` the velocity of the wheel
+  centre (contact point) in the wheel frame. It is **positive when the velocity points to the
+  right of the wheel heading**, i.e. the tyre slides to the right. This is the definition of
+  Pacejka, *Tyre and Vehicle Dynamics*, which keeps ISO axes but flips the slip-angle sign of
+  strict ISO 8855 (``atan(v_y/v_x)``) so that a positive slip angle gives a positive force.
+  The Pac89 formula takes this angle unchanged (``alpha_deg = degrees(alpha)``); a positive
+  alpha gives ``Fy > 0`` (to the left, opposing the slide) and ``Mz < 0`` (the aligning
+  moment turns the heading towards the velocity). This is also the tyre tester's convention
+  of the dissertation (toe-in positive on the measured right-hand tyre, lateral force positive).
+- ``kappa`` (longitudinal slip ratio): ``kappa = (omega * r_e - v_x) / |v_x|``; positive when
+  driving; ``kappa = -1`` is a locked wheel. The formula takes ``kappa_pct = 100 kappa``.
+  ``Fx > 0`` pushes the wheel forward.
+- ``gamma`` (camber, inclination): rotation of the wheel plane about the wheel x axis,
+  right-handed (ISO): a positive gamma tilts the top of the wheel towards -y (to the right).
+  The formula takes ``gamma_deg = degrees(gamma)``. For a *left* wheel, racing negative
+  camber (top leaning inboard, towards -y) is therefore a positive gamma; for a right wheel it
+  is a negative gamma. The coefficient files describe a left tyre (ADAMS ``TYRESIDE='LEFT'``);
+  :meth:`TyreProperties.mirrored` gives the right tyre as ADAMS does: A9, A10, A12, A13, C12,
+  C13, C16 and C17 change sign, so ``Fy_R(-a, -g) = -Fy_L(a, g)``, ``Mz_R(-a, -g) = -Mz_L(a, g)``.
+
+Combined slip: the normalised-slip *similarity* method (Pacejka, *Tyre and Vehicle Dynamics*,
+section 4.3.2). The shifted slips are normalised by (slip stiffness / peak force), which turns
+them into dimensionless slips of equal "distance to the peak"; ``s = hypot(s_x, s_y)``. Each
+pure-slip curve (without its vertical shift) is evaluated at its own slip scaled by
+``s / |s_i|`` and its output weighted by ``|s_i| / s``. In pure slip this is exactly the
+Pac89 formula; the slope at small slip is kept; the resultant force is limited by the friction
+ellipse with axes D_x and D_y. The vertical shift ``Sv`` of Fy (camber and ply-steer) and Mz
+is added unweighted, which keeps the result continuous; Pac89 has no Fx vertical shift.
+Mz uses the lateral weighting.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+
+N_A, N_B, N_C = 14, 11, 18
+A_NAMES = tuple(f"a{i}" for i in range(N_A))
+B_NAMES = tuple(f"b{i}" for i in range(N_B))
+C_NAMES = tuple(f"c{i}" for i in range(N_C))
+
+# ADAMS TYRESIDE mirroring for PAC89: these coefficients change sign for the other side.
+MIRRORED_A = (9, 10, 12, 13)
+MIRRORED_C = (12, 13, 16, 17)
+
+_MATH = SimpleNamespace(sin=math.sin, atan=math.atan, exp=math.exp, abs=abs)
+_NUMPY = SimpleNamespace(sin=np.sin, atan=np.arctan, exp=np.exp, abs=np.abs)
+_DEG = 180.0 / math.pi
+_RAD = math.pi / 180.0
+
+
+def _ops(xp):
+    """Map ``math``/``numpy`` (or a namespace with sin/atan/exp/abs) to the four operations."""
+    if xp is math or xp is _MATH:
+        return _MATH
+    if xp is np or xp is _NUMPY:
+        return _NUMPY
+    return xp
+
+
+# ---------------------------------------------------------------------------------------------
+# The Pac89 formula (dissertation eqs 3.1-3.15), Pac89 units.
+# ---------------------------------------------------------------------------------------------
+
+def magic_formula(B, C, D, E, x, xp=math):
+    """y(x) = D sin(C atan(Bx - E(Bx - atan Bx))), eq 3.1 (units of D; x in Pac89 units)."""
+    o = _ops(xp)
+    bx = B * x
+    return D * o.sin(C * o.atan(bx - E * (bx - o.atan(bx))))
+
+
+def pac89_fy_factors(a, fz_kN, gamma_deg, xp=math, mu_scale=1.0):
+    """Lateral (B, C, D, E, Sh, Sv) from a0-a13, eqs 3.4-3.10; Sh in deg, D and Sv in N.
+
+    ``mu_scale`` scales the peak D (friction), keeping the slope BCD.
+    """
+    o = _ops(xp)
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13 = a
+    C = a0
+    D = (a1 * fz_kN + a2) * fz_kN * mu_scale
+    BCD = a3 * o.sin(2.0 * o.atan(fz_kN / a4)) * (1.0 - a5 * o.abs(gamma_deg))
+    E = a6 * fz_kN + a7
+    Sh = a8 * gamma_deg + a9 * fz_kN + a10
+    Sv = a11 * fz_kN * gamma_deg + a12 * fz_kN + a13
+    return BCD / (C * D), C, D, E, Sh, Sv
+
+
+def pac89_fx_factors(b, fz_kN, xp=math, mu_scale=1.0):
+    """Longitudinal (B, C, D, E, Sh, Sv) from b0-b10 (Pac89); Sh in percent, D in N, Sv = 0."""
+    o = _ops(xp)
+    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10 = b
+    C = b0
+    D = (b1 * fz_kN + b2) * fz_kN * mu_scale
+    BCD = (b3 * fz_kN * fz_kN + b4 * fz_kN) * o.exp(-b5 * fz_kN)
+    E = b6 * fz_kN * fz_kN + b7 * fz_kN + b8
+    Sh = b9 * fz_kN + b10
+    return BCD / (C * D), C, D, E, Sh, 0.0 * fz_kN
+
+
+def pac89_mz_factors(c, fz_kN, gamma_deg, xp=math):
+    """Aligning-moment (B, C, D, E, Sh, Sv) from c0-c17, eqs 3.11-3.15; Sh in deg, D, Sv in N m.
+
+    Eq 3.12 is printed garbled in the dissertation; this is the standard Pac89 form
+    ``BCD = (c3 Fz^2 + c4 Fz)(1 - c6|gamma|) exp(-c5 Fz)``.
+    """
+    o = _ops(xp)
+    (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15, c16, c17) = c
+    fz2 = fz_kN * fz_kN
+    ag = o.abs(gamma_deg)
+    C = c0
+    D = c1 * fz2 + c2 * fz_kN
+    BCD = (c3 * fz2 + c4 * fz_kN) * (1.0 - c6 * ag) * o.exp(-c5 * fz_kN)
+    E = (c7 * fz2 + c8 * fz_kN + c9) * (1.0 - c10 * ag)
+    Sh = c11 * gamma_deg + c12 * fz_kN + c13
+    Sv = (c14 * fz2 + c15 * fz_kN) * gamma_deg + c16 * fz_kN + c17
+    return BCD / (C * D), C, D, E, Sh, Sv
+
+
+def pac89_fy(a, fz_kN, alpha_deg, gamma_deg, xp=math, mu_scale=1.0):
+    """Pure-slip lateral force Fy [N], eqs 3.1-3.10 (Fz kN, alpha and gamma in degrees)."""
+    B, C, D, E, Sh, Sv = pac89_fy_factors(a, fz_kN, gamma_deg, xp, mu_scale)
+    return magic_formula(B, C, D, E, alpha_deg + Sh, xp) + Sv
+
+
+def pac89_fx(b, fz_kN, kappa_pct, xp=math, mu_scale=1.0):
+    """Pure-slip longitudinal force Fx [N] (Fz kN, longitudinal slip in percent)."""
+    B, C, D, E, Sh, Sv = pac89_fx_factors(b, fz_kN, xp, mu_scale)
+    return magic_formula(B, C, D, E, kappa_pct + Sh, xp) + Sv
+
+
+def pac89_mz(c, fz_kN, alpha_deg, gamma_deg, xp=math):
+    """Pure-slip aligning moment Mz [N m], eqs 3.11-3.15 (Fz kN, alpha and gamma in degrees)."""
+    B, C, D, E, Sh, Sv = pac89_mz_factors(c, fz_kN, gamma_deg, xp)
+    return magic_formula(B, C, D, E, alpha_deg + Sh, xp) + Sv
+
+
+# ---------------------------------------------------------------------------------------------
+# Tyre properties
+# ---------------------------------------------------------------------------------------------
+
+@dataclass
+class TyreProperties:
+    """A Pac89 tyre: coefficients in Pac89 units, geometry and vertical model in SI."""
+
+    a: tuple = field(default_factory=lambda: (0.0,) * N_A)   # lateral a0-a13
+    b: tuple = field(default_factory=lambda: (0.0,) * N_B)   # longitudinal b0-b10
+    c: tuple = field(default_factory=lambda: (0.0,) * N_C)   # aligning c0-c17
+    unloaded_radius_m: float = 0.34          # 300/680R18: 680 mm diameter
+    width_m: float = 0.300
+    vertical_stiffness_N_per_m: float = 300e3   # assumption, docs/assumptions.d/tyres.md
+    vertical_damping_Ns_per_m: float = 400.0    # assumption
+    relaxation_length_m: float = 0.0            # 0 disables the first-order lag
+    mu_x_scale: float = 1.0                     # friction scale on D of Fx
+    mu_y_scale: float = 1.0                     # friction scale on D of Fy
+    side: str = "left"
+    source: str = ""
+
+    def __post_init__(self):
+        self.a = tuple(float(v) for v in self.a)
+        self.b = tuple(float(v) for v in self.b)
+        self.c = tuple(float(v) for v in self.c)
+        if len(self.a) != N_A or len(self.b) != N_B or len(self.c) != N_C:
+            raise ValueError("TyreProperties needs 14 a, 11 b and 18 c coefficients")
+        if self.side not in ("left", "right"):
+            raise ValueError(f"side must be 'left' or 'right', found {self.side!r}")
+
+    def mirrored(self) -> "TyreProperties":
+        """The same tyre on the other side (ADAMS TYRESIDE): A9, A10, A12, A13, C12, C13, C16, C17 negated."""
+        a = list(self.a)
+        c = list(self.c)
+        for i in MIRRORED_A:
+            a[i] = -a[i]
+        for i in MIRRORED_C:
+            c[i] = -c[i]
+        return dataclasses.replace(self, a=tuple(a), c=tuple(c),
+                                   side="right" if self.side == "left" else "left")
+
+    def with_offsets_removed(self) -> "TyreProperties":
+        """Sh = Sv = 0 for Fy and Mz (a8-a13 and c11-c17 set to zero)."""
+        a = self.a[:8] + (0.0,) * 6
+        c = self.c[:11] + (0.0,) * 7
+        return dataclasses.replace(self, a=a, c=c)
+
+
+# ---------------------------------------------------------------------------------------------
+# SI interface (plain floats; the LeafSystem calls these)
+# ---------------------------------------------------------------------------------------------
+
+def slip_angle_rad(vx_mps: float, vy_mps: float) -> float:
+    """Slip angle [rad] from wheel-frame velocity: positive when v points right of the heading."""
+    return math.atan2(-vy_mps, abs(vx_mps))
+
+
+def slip_ratio(vx_mps: float, omega_radps: float, rolling_radius_m: float,
+               v_min_mps: float = 0.5) -> float:
+    """Longitudinal slip ratio [-]: (omega r_e - v_x) / max(|v_x|, v_min); -1 is locked."""
+    return (omega_radps * rolling_radius_m - vx_mps) / max(abs(vx_mps), v_min_mps)
+
+
+def vertical_force(props: TyreProperties, deflection_m: float, deflection_rate_mps: float) -> float:
+    """Radial spring-damper Fz [N], >= 0: deflection > 0 compresses; zero when airborne."""
+    if deflection_m <= 0.0:
+        return 0.0
+    fz = props.vertical_stiffness_N_per_m * deflection_m + props.vertical_damping_Ns_per_m * deflection_rate_mps
+    return fz if fz > 0.0 else 0.0
+
+
+def loaded_radius(props: TyreProperties, fz_N: float) -> float:
+    """Static loaded radius [m]: r0 - Fz/k (r0 when unloaded)."""
+    return props.unloaded_radius_m - max(fz_N, 0.0) / props.vertical_stiffness_N_per_m
+
+
+def effective_rolling_radius(props: TyreProperties, fz_N: float) -> float:
+    """Effective rolling radius [m]: r0 - delta/3 with delta = Fz/k (rigid-ring approximation)."""
+    return props.unloaded_radius_m - max(fz_N, 0.0) / (3.0 * props.vertical_stiffness_N_per_m)
+
+
+def relaxed_slip_rate(slip_state: float, slip_kinematic: float, speed_mps: float,
+                      relaxation_length_m: float) -> float:
+    """d/dt of a lagged slip [1/s]: |v| / sigma (slip_kinematic - slip_state), first order.
+
+    With ``relaxation_length_m <= 0`` there is no lag; callers then use the kinematic slip.
+    """
+    if relaxation_length_m <= 0.0:
+        return 0.0
+    return abs(speed_mps) / relaxation_length_m * (slip_kinematic - slip_state)
+
+
+def tyre_forces_si(props: TyreProperties, fz_N: float, alpha_rad: float, kappa: float,
+                   gamma_rad: float) -> tuple[float, float, float]:
+    """Combined-slip (Fx, Fy, Mz) [N, N, N m] in the ISO wheel frame; zero when Fz <= 0.
+
+    ``alpha_rad``: positive when the wheel velocity points right of the heading (see module
+    docstring); ``kappa``: slip ratio (-1 locked); ``gamma_rad``: ISO inclination.
+    """
+    if fz_N <= 1.0:   # below 1 N the Pac89 factors are 0/0; the tyre is effectively airborne
+        return 0.0, 0.0, 0.0
+    fz = fz_N * 1e-3
+    alpha = alpha_rad * _DEG
+    gamma = gamma_rad * _DEG
+    kap = kappa * 100.0
+    o = _MATH
+    By, Cy, Dy, Ey, Shy, Svy = pac89_fy_factors(props.a, fz, gamma, o, props.mu_y_scale)
+    Bx, Cx, Dx, Ex, Shx, _ = pac89_fx_factors(props.b, fz, o, props.mu_x_scale)
+    Bz, Cz, Dz, Ez, Shz, Svz = pac89_mz_factors(props.c, fz, gamma, o)
+    xy = alpha + Shy
+    xx = kap + Shx
+    # normalised slips: slip * stiffness / peak = slip * B * C (dimensionless)
+    sy = xy * By * Cy
+    sx = xx * Bx * Cx
+    s = math.hypot(sx, sy)
+    if s < 1e-12:
+        return (magic_formula(Bx, Cx, Dx, Ex, xx, o),
+                magic_formula(By, Cy, Dy, Ey, xy, o) + Svy,
+                magic_formula(Bz, Cz, Dz, Ez, alpha + Shz, o) + Svz)
+    wx = abs(sx) / s
+    wy = abs(sy) / s
+    fx = magic_formula(Bx, Cx, Dx, Ex, xx / wx, o) * wx if wx > 1e-12 else 0.0
+    if wy > 1e-12:
+        fy = magic_formula(By, Cy, Dy, Ey, xy / wy, o) * wy + Svy
+        mz = magic_formula(Bz, Cz, Dz, Ez, (alpha + Shz) / wy, o) * wy + Svz
+    else:
+        fy = Svy
+        mz = Svz
+    return fx, fy, mz
+
+
+def four_tyre_forces(props4, deflections_m, deflection_rates_mps, alphas_rad, kappas, gammas_rad):
+    """Fz and combined-slip forces for four corners (fl, fr, rl, rr) [(fx, fy, mz, fz), ...]."""
+    out = []
+    for p, d, dd, al, ka, ga in zip(props4, deflections_m, deflection_rates_mps, alphas_rad,
+                                    kappas, gammas_rad):
+        fz = vertical_force(p, d, dd)
+        fx, fy, mz = tyre_forces_si(p, fz, al, ka, ga)
+        out.append((fx, fy, mz, fz))
+    return out
