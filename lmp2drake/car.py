@@ -98,6 +98,9 @@ class AxleParams:
     third_spring_N_per_mm: float = 0.0
     third_damper_Ns_per_mm: float = 0.0
     arb_Nm_per_deg: float = 0.0
+    # How the ARB rate is read: "roll" = Nm per degree of axle roll (reproduces Table 5.9),
+    # "blade" = Nm per degree of blade twist through the hardpoint geometry. docs/assumptions.md.
+    arb_rate_basis: str = field(default="roll", metadata={"choices": ("roll", "blade")})
     static_camber_deg: float = field(default=0.0, metadata={"min": -10.0, "max": 10.0})
     static_toe_deg: float = field(default=0.0, metadata={"min": -5.0, "max": 5.0})
 

@@ -58,6 +58,7 @@ class LinearVerticalTyre:
     def __init__(self, radius_m: float, stiffness_N_per_m: float, damping_Ns_per_m: float = 0.0):
         self.radius_m = radius_m
         self.k = stiffness_N_per_m
+        self.stiffness_N_per_m = stiffness_N_per_m
         self.c = damping_Ns_per_m
 
     def vertical(self, deflection_m: float, rate_mps: float) -> float:
@@ -72,6 +73,32 @@ class LinearVerticalTyre:
     def horizontal(self, corner: int, fz_N: float, alpha_rad: float, kappa: float,
                    gamma_rad: float) -> tuple[float, float, float]:
         return 0.0, 0.0, 0.0
+
+
+class PacejkaTyreSet:
+    """Four Pac89 tyres: the left-hand property file on fl/rl, its ADAMS mirror on fr/rr."""
+
+    def __init__(self, front_left, rear_left=None):
+        from . import tyres as _tyres
+
+        rear_left = rear_left or front_left
+        self._props = (front_left, front_left.mirrored(), rear_left, rear_left.mirrored())
+        self._forces = _tyres.tyre_forces_si
+        self._vertical = _tyres.vertical_force
+        self._rolling = _tyres.effective_rolling_radius
+        self.radius_m = front_left.unloaded_radius_m
+        self.stiffness_N_per_m = front_left.vertical_stiffness_N_per_m
+        self._p0 = front_left
+
+    def vertical(self, deflection_m: float, rate_mps: float) -> float:
+        return self._vertical(self._p0, deflection_m, rate_mps)
+
+    def rolling_radius(self, fz_N: float) -> float:
+        return self._rolling(self._p0, fz_N)
+
+    def horizontal(self, corner: int, fz_N: float, alpha_rad: float, kappa: float,
+                   gamma_rad: float) -> tuple[float, float, float]:
+        return self._forces(self._props[corner], fz_N, alpha_rad, kappa, gamma_rad)
 
 
 class CarForces(LeafSystem):
@@ -176,8 +203,8 @@ class CarForces(LeafSystem):
             hx = r00 * cps + r01 * sps; hy = r10 * cps + r11 * sps; hz = r20 * cps + r21 * sps
             sx = -r00 * sps + r01 * cps; sy = -r10 * sps + r11 * cps; sz = -r20 * sps + r21 * cps
             h, nxr, nyr, nzr = road.height_and_normal(cx, cy)
-            # Distance from the wheel centre to the road plane along its normal.
-            dist = (cx - cx) * nxr + (cy - cy) * nyr + (cz - h) * nzr
+            # Distance from the wheel centre to the road plane (through (cx, cy, h)) along n.
+            dist = (cz - h) * nzr
             r0 = tyres.radius_m
             defl = r0 - dist
             spin_rate = v[ispin] + wx * sx + wy * sy + wz * sz
@@ -201,7 +228,8 @@ class CarForces(LeafSystem):
                     denom = vmin
                 kappa = (spin_rate * re - vlong) / denom
                 alpha = math.atan2(-vlat, denom)   # ISO: + when the wheel slides to the right
-                gamma = side * poly_eval(cpoly, zt)  # camber about the wheel x axis, ISO sign
+                # ISO inclination: + tilts the top to -y; negative camber (top inboard) is + on the left.
+                gamma = -side * poly_eval(cpoly, zt)
                 fx, fy, mz = tyres.horizontal(i, fz, alpha, kappa, gamma)
                 # Contact point relative to the wheel centre: -(r0 - defl) n.
                 rl = r0 - defl

@@ -122,32 +122,20 @@ class AxleGeometry:
     toe_poly: tuple[float, ...]
 
 
-def static_axle_loads(car: CarParams) -> tuple[float, float]:
+def static_axle_loads(car: CarParams, wheelbase_m: float) -> tuple[float, float]:
     """Static vertical load (N) on one front and one rear tyre, no aero."""
     ch = car.chassis
-    wheelbase = car_wheelbase(car)
-    front_frac = 1.0 - ch.cog_behind_front_axle_m / wheelbase
+    front_frac = 1.0 - ch.cog_behind_front_axle_m / wheelbase_m
     sprung_front = 0.5 * ch.mass_kg * GRAVITY * front_frac
     sprung_rear = 0.5 * ch.mass_kg * GRAVITY * (1.0 - front_frac)
     return (sprung_front + car.front.wheel_mass_kg * GRAVITY,
             sprung_rear + car.rear.wheel_mass_kg * GRAVITY)
 
 
-def car_wheelbase(car: CarParams) -> float:
-    from .kinematics import load_hardpoints  # local: keeps this module import-light
-    f = load_hardpoints(car.front.hardpoints)
-    r = load_hardpoints(car.rear.hardpoints)
-    return _wheel_centre_V(r)[0] * -1.0 + _wheel_centre_V(f)[0]
-
-
-def _wheel_centre_V(hp) -> tuple[float, float, float]:
-    x, y, z = hp.point("wheel_centre")
-    return (-x, -y, z)
-
-
 def suspension_setup(car: CarParams, front: AxleGeometry, rear: AxleGeometry) -> SuspensionSetup:
     """Rates and preloads on the plant's joint coordinates, from parameters and kinematics."""
-    load_f, load_r = static_axle_loads(car)
+    wheelbase = front.wheel_centre_V[0] - rear.wheel_centre_V[0]
+    load_f, load_r = static_axle_loads(car, wheelbase)
     corners = []
     axles = {}
     for axle_name, geo, load in (("front", front, load_f), ("rear", rear, load_r)):

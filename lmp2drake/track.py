@@ -353,6 +353,9 @@ class Track:
         self._pey = ey.tolist()
         self._pinv2 = (1.0 / seg2).tolist()
         self._pseg = np.sqrt(seg2).tolist()
+        self._pinvseg = (1.0 / np.sqrt(seg2)).tolist()
+        self._n = n
+        self._inv_ds = 1.0 / self.ds
         self._kdtree = None
 
     def __len__(self) -> int:
@@ -382,28 +385,36 @@ class Track:
         return p.x - np.sin(p.heading) * n, p.y + np.cos(p.heading) * n
 
     # --- projection ----------------------------------------------------------------------
-    def _segment(self, k: int, x: float, y: float):
-        """(t, index) of the projection of (x, y) on the polyline near segment k (walks <= 64)."""
-        N = len(self._px)
-        ex, ey, inv2 = self._pex, self._pey, self._pinv2
-        px, py = self._px, self._py
-        last = None
+    def _walk(self, k: int, x: float, y: float):
+        """(s, n) of (x, y) by walking the polyline from segment k (<= 64 steps), or None."""
+        px, py, ex, ey, inv2 = self._px, self._py, self._pex, self._pey, self._pinv2
+        N = self._n
+        last = 0
         for _ in range(64):
-            t = ((x - px[k]) * ex[k] + (y - py[k]) * ey[k]) * inv2[k]
+            dx = x - px[k]
+            dy = y - py[k]
+            t = (dx * ex[k] + dy * ey[k]) * inv2[k]
             if t < 0.0:
-                if last == 1:            # convex vertex: between the two segments
-                    return 0.0, k
+                if last == 1:            # convex side of a vertex: the vertex itself
+                    t = 0.0
+                    break
                 k = k - 1 if k > 0 else N - 1
                 last = -1
             elif t > 1.0:
                 if last == -1:
-                    k2 = k + 1 if k < N - 1 else 0
-                    return 0.0, k2
+                    k = k + 1 if k < N - 1 else 0
+                    t = 0.0
+                    dx = x - px[k]
+                    dy = y - py[k]
+                    break
                 k = k + 1 if k < N - 1 else 0
                 last = 1
             else:
-                return t, k
-        return None
+                break
+        else:
+            return None
+        s = (k + t) * self.ds
+        return (s if s < self.length else s - self.length), (ex[k] * dy - ey[k] * dx) * self._pinvseg[k]
 
     def project(self, x, y, s_hint: float | None = None):
         """World (x, y) -> (s, n): distance along and left offset from the centreline (m).
@@ -411,22 +422,19 @@ class Track:
         With a scalar point and ``s_hint`` (the previous s) the search walks the polyline from
         the hint, which is fast and follows the car locally. Arrays are handled vectorised.
         """
-        if np.ndim(x) == 0 and np.ndim(y) == 0:
+        if (type(x) is float or isinstance(x, (int, float, np.floating))) and \
+                (type(y) is float or isinstance(y, (int, float, np.floating))):
             x = float(x)
             y = float(y)
             if s_hint is not None:
-                k = int((s_hint % self.length) / self.ds) % len(self._px)
-            else:
-                k = int(self._nearest_index(np.array([x]), np.array([y]))[0])
-            res = self._segment(k, x, y)
-            if res is None:
-                res = self._segment(int(self._nearest_index(np.array([x]), np.array([y]))[0]), x, y)
-            t, k = res
-            dx = x - self._px[k]
-            dy = y - self._py[k]
-            n = (self._pex[k] * dy - self._pey[k] * dx) / self._pseg[k]
-            s = (k + t) * self.ds
-            return (s if s < self.length else s - self.length), n
+                k = int((s_hint % self.length) * self._inv_ds)
+                if k >= self._n:
+                    k = 0
+                res = self._walk(k, x, y)
+                if res is not None:
+                    return res
+            k = int(self._nearest_index(np.array([x]), np.array([y]))[0])
+            return self._walk(k, x, y)
         return self._project_many(np.asarray(x, float), np.asarray(y, float))
 
     def _nearest_index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:

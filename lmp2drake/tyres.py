@@ -34,14 +34,17 @@ in this frame.
   C13, C16 and C17 change sign, so ``Fy_R(-a, -g) = -Fy_L(a, g)``, ``Mz_R(-a, -g) = -Mz_L(a, g)``.
 
 Combined slip: the normalised-slip *similarity* method (Pacejka, *Tyre and Vehicle Dynamics*,
-section 4.3.2). The shifted slips are normalised by (slip stiffness / peak force), which turns
-them into dimensionless slips of equal "distance to the peak"; ``s = hypot(s_x, s_y)``. Each
-pure-slip curve (without its vertical shift) is evaluated at its own slip scaled by
-``s / |s_i|`` and its output weighted by ``|s_i| / s``. In pure slip this is exactly the
-Pac89 formula; the slope at small slip is kept; the resultant force is limited by the friction
-ellipse with axes D_x and D_y. The vertical shift ``Sv`` of Fy (camber and ply-steer) and Mz
-is added unweighted, which keeps the result continuous; Pac89 has no Fx vertical shift.
-Mz uses the lateral weighting.
+section 4.3.2). The kinematic slips are normalised by (slip stiffness / peak force) = B C,
+which turns them into dimensionless slips of equal "distance to the peak":
+``s_x = kappa_pct Bx Cx``, ``s_y = alpha_deg By Cy``, ``s = hypot(s_x, s_y)``, ``w_i = |s_i|/s``.
+The slip-dependent part of each pure-slip curve is evaluated at its own slip scaled by
+``1/w_i`` and weighted by ``w_i``:
+``Fy = Fy0(0) + w_y [Fy0(alpha / w_y) - Fy0(0)]`` (likewise Fx with kappa, Mz with the
+lateral weight). In pure slip this is exactly the Pac89 formula (``w = 1``); the slope at
+small slip is kept; without offsets the resultant stays inside the friction ellipse with
+axes D_x, D_y; it is continuous everywhere. The zero-slip offsets (Sh, Sv: camber,
+conicity, ply-steer) are carried unweighted, a simplification of the order of the offsets
+(about 3 % of the peak for Table 3.5, nothing for the offsets-removed set).
 """
 from __future__ import annotations
 
@@ -80,11 +83,26 @@ def _ops(xp):
 # The Pac89 formula (dissertation eqs 3.1-3.15), Pac89 units.
 # ---------------------------------------------------------------------------------------------
 
+def _make_magic_formula(sin, atan):
+    """The one definition of eq 3.1, bound to a sin/atan pair (math for floats, numpy for arrays)."""
+    def y(B, C, D, E, x):
+        bx = B * x
+        return D * sin(C * atan(bx - E * (bx - atan(bx))))
+    return y
+
+
+_mf_float = _make_magic_formula(math.sin, math.atan)
+_mf_array = _make_magic_formula(np.sin, np.arctan)
+
+
 def magic_formula(B, C, D, E, x, xp=math):
     """y(x) = D sin(C atan(Bx - E(Bx - atan Bx))), eq 3.1 (units of D; x in Pac89 units)."""
     o = _ops(xp)
-    bx = B * x
-    return D * o.sin(C * o.atan(bx - E * (bx - o.atan(bx))))
+    if o is _MATH:
+        return _mf_float(B, C, D, E, x)
+    if o is _NUMPY:
+        return _mf_array(B, C, D, E, x)
+    return _make_magic_formula(o.sin, o.atan)(B, C, D, E, x)
 
 
 def pac89_fy_factors(a, fz_kN, gamma_deg, xp=math, mu_scale=1.0):
@@ -258,28 +276,31 @@ def tyre_forces_si(props: TyreProperties, fz_N: float, alpha_rad: float, kappa: 
     gamma = gamma_rad * _DEG
     kap = kappa * 100.0
     o = _MATH
+    mf = _mf_float
     By, Cy, Dy, Ey, Shy, Svy = pac89_fy_factors(props.a, fz, gamma, o, props.mu_y_scale)
     Bx, Cx, Dx, Ex, Shx, _ = pac89_fx_factors(props.b, fz, o, props.mu_x_scale)
-    Bz, Cz, Dz, Ez, Shz, Svz = pac89_mz_factors(props.c, fz, gamma, o)
-    xy = alpha + Shy
-    xx = kap + Shx
-    # normalised slips: slip * stiffness / peak = slip * B * C (dimensionless)
-    sy = xy * By * Cy
-    sx = xx * Bx * Cx
+    Bz, Cz, Dz, Ez, Shz, Svz = pac89_mz_factors(props.c, fz, gamma)
+    # normalised kinematic slips: slip * stiffness / peak = slip * B * C (dimensionless)
+    sy = alpha * By * Cy
+    sx = kap * Bx * Cx
     s = math.hypot(sx, sy)
-    if s < 1e-12:
-        return (magic_formula(Bx, Cx, Dx, Ex, xx, o),
-                magic_formula(By, Cy, Dy, Ey, xy, o) + Svy,
-                magic_formula(Bz, Cz, Dz, Ez, alpha + Shz, o) + Svz)
+    if s < 1e-12:   # no slip: the zero-slip offsets only
+        return (mf(Bx, Cx, Dx, Ex, Shx),
+                mf(By, Cy, Dy, Ey, Shy) + Svy,
+                mf(Bz, Cz, Dz, Ez, Shz) + Svz)
     wx = abs(sx) / s
     wy = abs(sy) / s
-    fx = magic_formula(Bx, Cx, Dx, Ex, xx / wx, o) * wx if wx > 1e-12 else 0.0
+    fx0 = mf(Bx, Cx, Dx, Ex, Shx)
+    fy0 = mf(By, Cy, Dy, Ey, Shy)
+    mz0 = mf(Bz, Cz, Dz, Ez, Shz)
+    fx = fx0
+    fy = fy0 + Svy
+    mz = mz0 + Svz
+    if wx > 1e-12:
+        fx += wx * (mf(Bx, Cx, Dx, Ex, Shx + kap / wx) - fx0)
     if wy > 1e-12:
-        fy = magic_formula(By, Cy, Dy, Ey, xy / wy, o) * wy + Svy
-        mz = magic_formula(Bz, Cz, Dz, Ez, (alpha + Shz) / wy, o) * wy + Svz
-    else:
-        fy = Svy
-        mz = Svz
+        fy += wy * (mf(By, Cy, Dy, Ey, Shy + alpha / wy) - fy0)
+        mz += wy * (mf(Bz, Cz, Dz, Ez, Shz + alpha / wy) - mz0)
     return fx, fy, mz
 
 

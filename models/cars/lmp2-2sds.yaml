@@ -22,6 +22,7 @@ front:
   third_spring_N_per_mm: 0.0      # 2 SDS car: no third element
   third_damper_Ns_per_mm: 0.0
   arb_Nm_per_deg: 0.0             # 2 SDS car: no ARB (section 2.1)
+  arb_rate_basis: roll              # A: Nm per deg of axle roll (reproduces Table 5.9)
   static_camber_deg: -2.0         # A: typical LMP2 front static camber
   static_toe_deg: 0.0             # A: zero static toe
 rear:
@@ -37,6 +38,7 @@ rear:
   third_spring_N_per_mm: 0.0
   third_damper_Ns_per_mm: 0.0
   arb_Nm_per_deg: 0.0
+  arb_rate_basis: roll              # A: Nm per deg of axle roll (reproduces Table 5.9)
   static_camber_deg: -1.5         # A: typical LMP2 rear static camber
   static_toe_deg: 0.0
 tyre:

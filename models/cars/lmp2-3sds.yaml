@@ -22,6 +22,7 @@ front:
   third_spring_N_per_mm: 145.0    # section 5.3
   third_damper_Ns_per_mm: 10.0    # section 5.3
   arb_Nm_per_deg: 60.0            # section 5.3 (original design value)
+  arb_rate_basis: roll              # A: Nm per deg of axle roll (reproduces Table 5.9)
   static_camber_deg: -2.0         # A: typical LMP2 front static camber
   static_toe_deg: 0.0             # A: zero static toe
 rear:
@@ -37,6 +38,7 @@ rear:
   third_spring_N_per_mm: 115.0    # section 5.3
   third_damper_Ns_per_mm: 10.0    # section 5.3
   arb_Nm_per_deg: 60.0            # section 5.3
+  arb_rate_basis: roll              # A: Nm per deg of axle roll (reproduces Table 5.9)
   static_camber_deg: -1.5         # A: typical LMP2 rear static camber
   static_toe_deg: 0.0
 tyre:

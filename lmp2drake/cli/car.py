@@ -1,0 +1,74 @@
+"""``lmp2drake car report``: the plant's figures, measured on a virtual K&C rig."""
+from __future__ import annotations
+
+from . import add_json_flag, add_set_flag, emit
+
+
+def register(subparsers) -> None:
+    car = subparsers.add_parser("car", help="car models: report the plant's figures")
+    sub = car.add_subparsers(dest="car_command", metavar="ACTION")
+    sub.required = True
+    report = sub.add_parser("report", help="mass, rates, stiffnesses and static loads of a car")
+    report.add_argument("--car", default="lmp2-3sds", help="bundled car name or parameter file")
+    add_set_flag(report)
+    add_json_flag(report)
+    report.set_defaults(handler=_report)
+    sdf = sub.add_parser("sdf", help="write the generated SDF of a car")
+    sdf.add_argument("--car", default="lmp2-3sds")
+    add_set_flag(sdf)
+    sdf.add_argument("--out", required=True, help="output .sdf path")
+    sdf.set_defaults(handler=_sdf)
+    check = sub.add_parser("check-sdf", help="parse an SDF file with Drake and report errors")
+    check.add_argument("path")
+    check.set_defaults(handler=_check_sdf)
+
+
+def _report(args) -> int:
+    from ..car import load_car
+    from ..rig import car_report
+
+    car = load_car(args.car, args.overrides)
+    emit(car_report(car), args.json, _text)
+    return 0
+
+
+def _text(r: dict) -> str:
+    lines = [f"car {r['car']}", f"  mass                      {r['mass_kg']:.1f} kg"]
+    for ax in ("front", "rear"):
+        mr = r["motion_ratio"][ax]
+        lines.append(f"  {ax:5s} wheel rate          {r['wheel_rate_N_per_m'][ax] / 1e3:8.2f} N/mm"
+                     f"   MR spring {mr['spring']:.3f}  third {mr['third']:.3f}  ARB link {mr['arb']:.3f}")
+        lines.append(f"  {ax:5s} heave stiffness     {r['heave_stiffness_N_per_m'][ax] / 1e3:8.2f} N/mm")
+        lines.append(f"  {ax:5s} roll stiffness      {r['roll_stiffness_Nm_per_deg'][ax] / 1e3:8.3f} kNm/deg")
+        lines.append(f"  {ax:5s} roll-centre height  {r['roll_centre_height_m'][ax] * 1e3:8.1f} mm")
+    lines.append(f"  total roll stiffness      {r['roll_stiffness_Nm_per_deg']['total'] / 1e3:8.3f} kNm/deg"
+                 f"  (at the ground, with tyres: {r['roll_stiffness_at_ground_Nm_per_deg'] / 1e3:.3f})")
+    lines.append(f"  pitch stiffness           {r['pitch_stiffness_Nm_per_deg'] / 1e3:8.3f} kNm/deg"
+                 f"  (at the ground, with tyres: {r['pitch_stiffness_at_ground_Nm_per_deg'] / 1e3:.3f})")
+    lines.append(f"  anti-dive {r['anti_dive_pct']:.1f} %   anti-squat {r['anti_squat_pct']:.1f} %")
+    loads = r["static_wheel_load_N"]
+    lines.append("  static wheel loads        " + "  ".join(f"{k} {v:.0f} N" for k, v in loads.items()))
+    return "\n".join(lines)
+
+
+def _sdf(args) -> int:
+    from pathlib import Path
+
+    from ..car import load_car
+    from ..geometry import car_geometry
+    from ..plant import generate_sdf
+    from ..tir import load_tyre
+
+    car = load_car(args.car, args.overrides)
+    tyre = load_tyre(car.tyre.property_file)
+    Path(args.out).write_text(generate_sdf(car, car_geometry(car).setup, tyre.unloaded_radius_m,
+                                           tyre.width_m))
+    return 0
+
+
+def _check_sdf(args) -> int:
+    from ..plant import load_sdf_file
+
+    plant = load_sdf_file(args.path)
+    print(f"{args.path}: ok ({plant.num_bodies()} bodies, {plant.num_positions()} positions)")
+    return 0

@@ -1,0 +1,51 @@
+"""``lmp2drake road iri|make``: longitudinal road profiles and the International Roughness Index."""
+from __future__ import annotations
+
+import argparse
+
+from . import add_json_flag, emit
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("road", help="road roughness profiles and the IRI")
+    sub = p.add_subparsers(dest="road_command", metavar="ACTION")
+    sub.required = True
+
+    i = sub.add_parser("iri", help="IRI (m/km) of an s_m,z_m profile CSV (golden car, 80 km/h)")
+    i.add_argument("profile", metavar="PROFILE.csv")
+    add_json_flag(i)
+    i.set_defaults(handler=_iri)
+
+    m = sub.add_parser("make", help="write a seeded ISO 8608 profile scaled to a target IRI")
+    m.add_argument("--iri", type=float, required=True, help="target IRI (m/km)")
+    m.add_argument("--length-m", type=float, required=True, help="profile length (m)")
+    m.add_argument("--seed", type=int, required=True, help="random seed")
+    m.add_argument("--dx-m", type=float, default=0.1, help="spacing (m), at most 0.25")
+    m.add_argument("--out", required=True, help="output PROFILE.csv")
+    add_json_flag(m)
+    m.set_defaults(handler=_make)
+
+
+def _iri(args: argparse.Namespace) -> int:
+    from ..road import iri, read_profile
+
+    z, dx = read_profile(args.profile)
+    value = iri(z, dx, source=args.profile)
+    emit({"iri_m_per_km": value, "length_m": len(z) * dx, "dx_m": dx}, args.json)
+    return 0
+
+
+def _make(args: argparse.Namespace) -> int:
+    from ..errors import InputError
+    from ..road import make_profile, write_profile
+
+    if not (0 < args.dx_m <= 0.25):
+        raise InputError(f"--dx-m: expected 0 < dx <= 0.25 m, found {args.dx_m}")
+    z, gd0 = make_profile(args.iri, args.length_m, args.seed, args.dx_m)
+    dx = args.length_m / len(z)
+    write_profile(args.out, z, dx, {"generator": "lmp2drake road make (ISO 8608, w = 2, periodic)",
+                                    "random_seed": args.seed, "target_iri_m_per_km": args.iri,
+                                    "gd_n0_m3": f"{gd0:.4e}"})
+    emit({"out": args.out, "iri_m_per_km": args.iri, "gd_n0_m3": gd0, "length_m": args.length_m,
+          "dx_m": dx, "random_seed": args.seed}, args.json)
+    return 0

@@ -1,0 +1,120 @@
+"""``lmp2drake track build|info|plot``: tracks from GPS logs."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from . import add_json_flag, emit
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("track", help="build, describe and plot tracks from GPS logs")
+    sub = p.add_subparsers(dest="track_command", metavar="ACTION")
+    sub.required = True
+
+    b = sub.add_parser("build", help="INPUT (.vbo, .json, .gpx, .csv) -> track CSV at 1 m")
+    b.add_argument("input", metavar="INPUT")
+    b.add_argument("--out", required=True, help="output track CSV, e.g. tracks/NAME.csv")
+    b.add_argument("--lap-length-m", type=float, default=None,
+                   help="scale x, y to this lap length (m); default: keep the GPS length")
+    b.add_argument("--smoothing", choices=("spline", "jacobi"), default="spline",
+                   help="periodic smoothing spline (default) or the dissertation's 10 Jacobi passes")
+    b.add_argument("--direction", choices=("as-recorded", "clockwise", "counter-clockwise"),
+                   default="as-recorded", help="driving direction; reverses the points if needed")
+    b.add_argument("--open", action="store_true", help="accept a lap whose ends are > 50 m apart")
+    b.add_argument("--width-left-m", type=float, default=None, help="half width left (m)")
+    b.add_argument("--width-right-m", type=float, default=None, help="half width right (m)")
+    b.add_argument("--name", default=None, help="track name for the header")
+    add_json_flag(b)
+    b.set_defaults(handler=_build)
+
+    i = sub.add_parser("info", help="length, direction, elevation, grade and corners")
+    i.add_argument("track", metavar="TRACK", help="track CSV or bundled name (e.g. zwartkops)")
+    add_json_flag(i)
+    i.set_defaults(handler=_info)
+
+    pl = sub.add_parser("plot", help="plan view and elevation against distance (PNG)")
+    pl.add_argument("track", metavar="TRACK", help="track CSV or bundled name")
+    pl.add_argument("--out", default=None, help="PNG path (default: out/<name>.png)")
+    pl.set_defaults(handler=_plot)
+
+
+def _build(args: argparse.Namespace) -> int:
+    from ..track import build_track, read_trace, write_track
+
+    trace = read_trace(args.input)
+    track = build_track(trace, lap_length_m=args.lap_length_m, smoothing=args.smoothing,
+                        direction=args.direction, open_loop=args.open, width_left_m=args.width_left_m,
+                        width_right_m=args.width_right_m, name=args.name or Path(args.out).stem)
+    out = write_track(track, args.out)
+    info = track.info()
+    emit({"out": str(out), "length_m": track.length, "direction": info["direction"],
+          "elevation_range_m": info["elevation_range_m"], "n_corners": info["n_corners"],
+          "samples": len(track)}, args.json)
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from ..track import load_track
+
+    info = load_track(args.track).info()
+    if args.json:
+        emit(info, True)
+        return 0
+
+    def text(r: dict) -> str:
+        lines = [f"name               {r['name']}",
+                 f"length_m           {r['length_m']:.1f}",
+                 f"direction          {r['direction']}",
+                 f"elevation_range_m  {r['elevation_range_m']:.1f} ({r['elevation_min_m']:+.1f} to "
+                 f"{r['elevation_max_m']:+.1f} m relative to the start line)",
+                 f"max_grade_pct      {r['max_grade_pct']:.1f}",
+                 f"n_corners          {r['n_corners']}  ({r['corner_definition']})",
+                 "turn  hand   apex_s_m  min_radius_m"]
+        lines += [f"{c['turn']:>4}  {c['hand']:<5}  {c['apex_s_m']:8.0f}  {c['min_radius_m']:12.1f}"
+                  for c in r["corners"]]
+        return "\n".join(lines)
+
+    emit(info, False, text)
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..track import load_track
+
+    t = load_track(args.track)
+    out = Path(args.out or f"out/{t.name or 'track'}.png")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [1.2, 1]})
+    for sign, w in ((1, t.width_left), (-1, t.width_right)):
+        a1.plot(t.x - sign * np.sin(t.heading) * w, t.y + sign * np.cos(t.heading) * w, "0.6", lw=0.8)
+    a1.plot(t.x, t.y, "k-", lw=1.0, label="centreline")
+    a1.plot(t.x[0], t.y[0], "go", label="start (heading +x)")
+    for c in t.corners():
+        k = int(round(c["apex_s_m"] / t.ds)) % len(t)
+        a1.annotate(str(c["turn"]), (t.x[k], t.y[k]), color="C3", fontsize=9)
+    a1.set_aspect("equal")
+    a1.set_xlabel("x (m)")
+    a1.set_ylabel("y (m)")
+    a1.set_title(f"{t.name}: plan view, {t.length:.0f} m, "
+                 f"{'clockwise' if t.clockwise else 'counter-clockwise'}")
+    a1.legend(loc="best", fontsize=8)
+    a2.plot(t.s, t.z, "k-")
+    for c in t.corners():
+        a2.axvline(c["apex_s_m"], color="C3", lw=0.5)
+        a2.text(c["apex_s_m"], t.z.max(), str(c["turn"]), color="C3", fontsize=8)
+    a2.set_xlabel("distance travelled s (m)")
+    a2.set_ylabel("elevation relative to start (m)")
+    a2.set_title("elevation (compare dissertation Figure B.4)")
+    a2.grid(True, lw=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    emit({"out": str(out)}, False)
+    return 0

@@ -1,0 +1,151 @@
+"""``lmp2drake tyre``: evaluate, plot, simulate tester data and fit Pac89 tyres."""
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from . import add_json_flag, emit
+from ..errors import InputError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("tyre", help="Pacejka-89 tyres: eval, plot, simulate-tester, fit")
+    sub = p.add_subparsers(dest="tyre_command", metavar="SUBCOMMAND", parser_class=type(p))
+    sub.required = True
+    tir_help = "a .tir or Chrono .json file, or a bundled set: raw, modified, modified-with-offsets-removed"
+
+    e = sub.add_parser("eval", help="forces of one tyre at one operating point")
+    e.add_argument("--tir", default="modified", help=tir_help)
+    e.add_argument("--fz-N", type=float, required=True, help="vertical load [N]")
+    e.add_argument("--alpha-deg", type=float, default=0.0,
+                   help="slip angle [deg], positive when the velocity points right of the heading")
+    e.add_argument("--kappa", type=float, default=0.0, help="longitudinal slip ratio [-], -1 locked")
+    e.add_argument("--camber-deg", type=float, default=0.0, help="inclination [deg], ISO sign")
+    e.add_argument("--side", choices=("left", "right"), default="left")
+    add_json_flag(e)
+    e.set_defaults(handler=_eval)
+
+    pl = sub.add_parser("plot", help="Fy, Fx and Mz curves over load and camber")
+    pl.add_argument("--tir", default="modified", help=tir_help)
+    pl.add_argument("--out", required=True, help="output directory")
+    add_json_flag(pl)
+    pl.set_defaults(handler=_plot)
+
+    s = sub.add_parser("simulate-tester", help="raw 50 Hz tyre-tester data for the runs of Table 3.2")
+    s.add_argument("--out", required=True, help="CSV file to write")
+    s.add_argument("--tir", default="modified", help="true coefficients: " + tir_help)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--worn-camber-deg", type=float, default=0.0,
+                   help="camber worn into the tyre, added to the set camber [deg]")
+    add_json_flag(s)
+    s.set_defaults(handler=_simulate)
+
+    f = sub.add_parser("fit", help="regress Pac89 coefficients from tester CSV (chapter 3)")
+    f.add_argument("data", help="CSV with run, time_s, slip_angle_deg, camber_deg, fz_N, fy_N, mz_Nm")
+    f.add_argument("--out", required=True, help="fitted .tir to write")
+    f.add_argument("--remove-offsets", action="store_true",
+                   help="also write the offset-free set (Sh = Sv = 0), as the dissertation did")
+    f.add_argument("--plots", default=None, help="plot directory (default: <out>_plots)")
+    f.add_argument("--no-plots", action="store_true")
+    add_json_flag(f)
+    f.set_defaults(handler=_fit)
+
+
+def _finite(name: str, value: float) -> float:
+    if not math.isfinite(value):
+        raise InputError(f"{name}: expected a finite number, found {value}")
+    return value
+
+
+def _eval(args) -> int:
+    from ..tir import load_tyre
+    from ..tyres import tyre_forces_si
+    props = load_tyre(args.tir)
+    if args.side == "right":
+        props = props.mirrored()
+    fz = _finite("--fz-N", args.fz_N)
+    if fz < 0:
+        raise InputError(f"--fz-N: expected a non-negative load, found {fz}")
+    if not -1.0 <= _finite("--kappa", args.kappa) <= 10.0:
+        raise InputError(f"--kappa: expected a slip ratio in [-1, 10], found {args.kappa}")
+    if abs(_finite("--alpha-deg", args.alpha_deg)) >= 90.0 or abs(_finite("--camber-deg", args.camber_deg)) >= 90.0:
+        raise InputError("--alpha-deg/--camber-deg: expected |angle| < 90 deg")
+    fx, fy, mz = tyre_forces_si(props, fz, math.radians(args.alpha_deg), args.kappa,
+                                math.radians(args.camber_deg))
+    emit({"tir": args.tir, "side": args.side, "fz_N": fz, "alpha_deg": args.alpha_deg,
+          "kappa": args.kappa, "camber_deg": args.camber_deg,
+          "fx_N": fx, "fy_N": fy, "mz_Nm": mz}, args.json)
+    return 0
+
+
+def _plot(args) -> int:
+    from ..tir import load_tyre
+    from ..tyre_fit import plot_properties
+    files = plot_properties(load_tyre(args.tir), args.out)
+    emit({"tir": args.tir, "files": [str(f) for f in files]}, args.json,
+         lambda r: "\n".join(r["files"]))
+    return 0
+
+
+def _simulate(args) -> int:
+    from ..tir import load_tyre
+    from ..tyre_fit import TesterConfig, simulate_tester
+    props = load_tyre(args.tir)
+    df = simulate_tester(props, TesterConfig(seed=args.seed, worn_camber_deg=_finite(
+        "--worn-camber-deg", args.worn_camber_deg)))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(out, index=False, float_format="%.6g")
+    emit({"out": str(out), "rows": int(len(df)), "runs": int(df["run"].nunique()),
+          "seed": args.seed, "worn_camber_deg": args.worn_camber_deg, "true_tyre": args.tir}, args.json)
+    return 0
+
+
+def _fit(args) -> int:
+    from ..tir import write_tir
+    from ..tyre_fit import fit_tester_data, plot_fit, read_tester_csv
+    df, n_nan = read_tester_csv(args.data)
+    result = fit_tester_data(df, remove_offsets_=args.remove_offsets, n_nan_rows=n_nan,
+                             source=str(args.data))
+    out = Path(args.out)
+    note = [f"Fitted by lmp2drake tyre fit from {args.data}.",
+            "A0-A13, C0-C17: phase-2 nonlinear least squares; B0-B10: UMTRI approximation.",
+            "Vertical model and dimensions: lmp2drake defaults (docs/assumptions.d/tyres.md)."]
+    write_tir(result.properties(modified=False), out, note)
+    files = {"fitted": str(out)}
+    if result.a_modified is not None:
+        mod = out.with_name(out.stem + "-offsets-removed" + out.suffix)
+        write_tir(result.properties(modified=True), mod, note + ["Offsets removed: Sh = Sv = 0."])
+        files["offsets_removed"] = str(mod)
+    plots = []
+    if not args.no_plots:
+        plot_dir = Path(args.plots) if args.plots else out.with_name(out.stem + "_plots")
+        plots = [str(p) for p in plot_fit(result, plot_dir)]
+    pr = result.processed
+    emit({"files": files, "plots": plots,
+          "nan_rows_skipped": n_nan, "spikes_removed": pr.n_spikes,
+          "plateau_outliers_removed": pr.n_plateau_outliers, "plateau_outliers": pr.outliers,
+          "plateau_points": int(len(result.points)),
+          "fit_rms_per_run": {str(k): v for k, v in result.rms_per_run.items()},
+          "a": [float(v) for v in result.a],
+          "c": [float(v) for v in result.c] if result.c is not None else None},
+         args.json, _fit_text)
+    return 0
+
+
+def _fit_text(r: dict) -> str:
+    lines = [f"wrote {v}" for v in r["files"].values()]
+    lines.append(f"NaN rows skipped: {r['nan_rows_skipped']}; spikes removed (Hampel, 5 MAD): "
+                 f"{r['spikes_removed']}; plateau outliers removed (leave-one-out): "
+                 f"{r['plateau_outliers_removed']}; plateau points used: {r['plateau_points']}")
+    for o in r["plateau_outliers"]:
+        lines.append(f"  outlier: run {o['run']} at {o['slip_angle_deg']:.2f} deg, "
+                     f"residual {o['residual_N']:.0f} N")
+    lines.append("run  Fy RMS (N)  Fy RMS (% peak)  Mz RMS (N m)")
+    for run, v in r["fit_rms_per_run"].items():
+        lines.append(f"{run:>3}  {v['fy_rms_N']:10.1f}  {v['fy_rms_pct_peak']:15.2f}  "
+                     f"{v.get('mz_rms_Nm', float('nan')):12.2f}")
+    if r["plots"]:
+        lines.append(f"plots: {len(r['plots'])} files in {Path(r['plots'][0]).parent}")
+    return "\n".join(lines)

@@ -1,0 +1,65 @@
+"""From car parameters to the plant's suspension setup, through the hardpoint kinematics.
+
+The kinematic solve (:mod:`lmp2drake.kinematics`) depends only on the hardpoints and the CoG
+height, so it is cached per process: a DOE that changes springs, dampers and ARBs reuses it.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+from . import kinematics
+from .car import CarParams
+from .suspension import AxleGeometry, SuspensionSetup, suspension_setup
+
+
+@dataclass(frozen=True)
+class CarGeometry:
+    front: kinematics.AxleKinematics
+    rear: kinematics.AxleKinematics
+    setup: SuspensionSetup
+
+
+@functools.lru_cache(maxsize=16)
+def _axle_kinematics(hardpoints: str, cog_height_m: float, wheelbase_m: float):
+    return kinematics.axle_kinematics(hardpoints, cog_height_m=cog_height_m, wheelbase_m=wheelbase_m)
+
+
+@functools.lru_cache(maxsize=16)
+def wheelbase_m(front_hardpoints: str, rear_hardpoints: str) -> float:
+    f = kinematics.load_hardpoints(front_hardpoints).p("wheel_centre")
+    r = kinematics.load_hardpoints(rear_hardpoints).p("wheel_centre")
+    return float(f[0] - r[0])
+
+
+def _axle_geometry(kin: kinematics.AxleKinematics, arb_basis: str) -> AxleGeometry:
+    # Polynomials: kinematics gives np.polyval order (highest power first); ours is lowest first.
+    camber = tuple(float(c) for c in reversed(kin.camber_poly))
+    toe = tuple(float(c) for c in reversed(kin.toe_poly))
+    if arb_basis == "blade":
+        blade = abs(kin.blade_rate_design_rad_per_m)
+    else:  # "roll": K acts as K per radian of axle roll: k_travel t^2 = K, i.e. blade rate 1/t
+        blade = 1.0 / kin.track_m
+    a = kin.swing_dir_V
+    return AxleGeometry(
+        wheel_centre_V=tuple(float(c) for c in kin.wheel_centre_V),
+        travel_axis_V=(float(a[0]), float(a[1]), float(a[2])),
+        motion_ratio_spring=float(kin.mr_spring_design),
+        motion_ratio_third=float(kin.mr_third_design),
+        motion_ratio_arb_link=float(kin.mr_arb_link_design),
+        arb_blade_rad_per_m=blade,
+        roll_centre_height_m=float(kin.rc_height_design_m),
+        anti_fraction=float(kin.anti_dive if kin.axle == "front" else kin.anti_squat),
+        camber_poly=camber, toe_poly=toe)
+
+
+def car_geometry(car: CarParams) -> CarGeometry:
+    """Kinematics of both axles and the plant setup for ``car``."""
+    L = wheelbase_m(car.front.hardpoints, car.rear.hardpoints)
+    h = car.chassis.cog_height_m
+    kf = _axle_kinematics(car.front.hardpoints, h, L)
+    kr = _axle_kinematics(car.rear.hardpoints, h, L)
+    setup = suspension_setup(car, _axle_geometry(kf, car.front.arb_rate_basis),
+                             _axle_geometry(kr, car.rear.arb_rate_basis))
+    return CarGeometry(kf, kr, setup)
