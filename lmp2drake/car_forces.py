@@ -12,11 +12,33 @@ Generalised coordinates (see :class:`lmp2drake.plant.CarModel`): chassis ``q = [
 p_WBo]``, ``v = [w_WB_W, v_WBo_W]``; per corner travel q (m along the inclined axis a_V),
 front steer (rad about chassis z), spin (rad about the wheel axis, chassis y when unsteered).
 
+Optional components (constructor keywords; each calls the plain function of its module, so
+no formula is written twice):
+
+- ``aero: AeroParams`` -- :func:`lmp2drake.aero.aero_wrench` with the chassis velocity
+  relative to the air (chassis-origin velocity in W minus the optional wind
+  ``wind_speed_mps`` / ``wind_from_deg``, see :func:`lmp2drake.aero.relative_air_velocity`,
+  rotated into V) and the pitch of the chassis frame V RELATIVE TO THE WORLD horizontal
+  (``alpha_p = -degrees(pitch_y)``, nose up +, with ``pitch_y = asin(-R_WB[2,0])``; on the
+  flat road this is the pitch relative to the road; a road-slope correction is not made).
+  The wrench acts about the aero reference point ``(cop_reference_x_m, 0, cop_reference_z_m)``
+  of V; it is shifted to Bo and mapped to the floating joint (torque about Bo in W, force in W).
+- ``brakes: BrakeParams`` -- :func:`lmp2drake.brakes.brake_torques` from ``command[3]``
+  (0..1) and the spin-joint rates, applied on the spin joints (tanh-regularised: no chatter
+  at standstill).
+- ``rolling_resistance: float`` (default: the tyre set's ``rolling_resistance_coeff``, 0.012
+  for :class:`PacejkaTyreSet`, 0 for :class:`LinearVerticalTyre`; see
+  docs/assumptions.d/integration.md) -- a moment ``-c_rr Fz r_e tanh(omega / 1 rad/s)`` on
+  each spin joint (``omega`` = spin-joint rate).
+
+The tyre kinematics of one corner live in :func:`corner_tyre`, shared with
+:class:`lmp2drake.tyre_system.TyreSystem` (which outputs spatial forces instead).
+
 Inputs:
 - ``plant_state``: the plant state vector ``[q; v]``;
-- ``command``: ``[steer_rad, drive_torque_rl_Nm, drive_torque_rr_Nm, brake_torque_scale]``
+- ``command``: ``[steer_rad, drive_torque_rl_Nm, drive_torque_rr_Nm, brake_cmd]``
   (road-wheel steer angle, + = left; rear drive torques from the powertrain; brake command
-  0..1).
+  0..1, used when ``brakes`` is given).
 
 Outputs:
 - ``generalized_force``: ``nv`` vector for the plant's applied-generalized-force input;
@@ -30,11 +52,16 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from .aero import AeroParams, aero_wrench, relative_air_velocity
+from .brakes import BrakeParams, brake_torques
 from .car import damper_force
 from .plant import CarModel
 from .suspension import poly_eval
 
 WHEEL_DATA_FIELDS = ("fz_N", "alpha_rad", "kappa", "fx_N", "fy_N")
+# A (docs/assumptions.d/integration.md): rolling-resistance coefficient of a racing slick.
+ROLLING_RESISTANCE_COEFF = 0.012
+ROLLING_SPIN_SCALE_RADPS = 1.0  # A: tanh regularisation of the rolling moment's sign
 
 
 @dataclass
@@ -89,6 +116,7 @@ class PacejkaTyreSet:
         self.radius_m = front_left.unloaded_radius_m
         self.stiffness_N_per_m = front_left.vertical_stiffness_N_per_m
         self._p0 = front_left
+        self.rolling_resistance_coeff = ROLLING_RESISTANCE_COEFF
 
     def vertical(self, deflection_m: float, rate_mps: float) -> float:
         return self._vertical(self._p0, deflection_m, rate_mps)
@@ -101,17 +129,131 @@ class PacejkaTyreSet:
         return self._forces(self._props[corner], fz_N, alpha_rad, kappa, gamma_rad)
 
 
+def chassis_kinematics(x, nq: int, c0: int):
+    """Chassis pose and velocity from the state list ``x`` as one flat tuple of 18 floats.
+
+    ``(r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz, wx, wy, wz, vx, vy, vz)``:
+    R_WB row by row (normalised quaternion), p_WBo, w_WB_W and v_WBo_W.
+    """
+    qw, qx, qy, qz = x[0], x[1], x[2], x[3]
+    inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw *= inv; qx *= inv; qy *= inv; qz *= inv
+    j = nq + c0
+    return (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
+            2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
+            2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy),
+            x[4], x[5], x[6], x[j], x[j + 1], x[j + 2], x[j + 3], x[j + 4], x[j + 5])
+
+
+def corner_tyre(i: int, corner, K, x, v, road, tyres, vmin: float):
+    """Tyre kinematics and forces of corner ``i`` (the single implementation).
+
+    ``corner`` is the flattened corner tuple of :class:`CarForces`, ``K`` the output of
+    :func:`chassis_kinematics`, ``x`` the state list and ``v`` its velocity part.
+    Returns ``(fz, alpha, kappa, fx, fy, mz, F_W(3), M_W(3), o_W(3), r_W(3), a_W(3), s_W(3),
+    delta, q, qd, r_e)``: ISO wheel-frame forces; the contact force in W; its moment about the
+    wheel centre (contact lever ``o`` x F + Mz n) in W; the contact point relative to the wheel
+    centre; the wheel centre relative to Bo; the travel axis and the spin axis in W; steer
+    angle, travel, travel rate and effective rolling radius (0 when airborne).
+    """
+    (r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz, wx, wy, wz, vx, vy, vz) = K
+    wc, ax, iq, iv, sq, sv, ispin, dratio, dtable, cpoly, tpoly, side, a_z = corner
+    q = x[iq]
+    qd = v[iv]
+    bx = wc[0] + ax[0] * q; by = wc[1] + ax[1] * q; bz = wc[2] + ax[2] * q
+    rx = r00 * bx + r01 * by + r02 * bz
+    ry = r10 * bx + r11 * by + r12 * bz
+    rz = r20 * bx + r21 * by + r22 * bz
+    cx, cy, cz = px + rx, py + ry, pz + rz
+    ax_w = r00 * ax[0] + r01 * ax[1] + r02 * ax[2]
+    ay_w = r10 * ax[0] + r11 * ax[1] + r12 * ax[2]
+    az_w = r20 * ax[0] + r21 * ax[1] + r22 * ax[2]
+    ucx = vx + wy * rz - wz * ry + ax_w * qd
+    ucy = vy + wz * rx - wx * rz + ay_w * qd
+    ucz = vz + wx * ry - wy * rx + az_w * qd
+    # Heading of the wheel plane in B: steer joint + kinematic toe (toe-in +).
+    zt = a_z * q
+    delta = x[sq] if sq >= 0 else 0.0
+    psi = delta - side * poly_eval(tpoly, zt)
+    cps, sps = math.cos(psi), math.sin(psi)
+    hx = r00 * cps + r01 * sps; hy = r10 * cps + r11 * sps; hz = r20 * cps + r21 * sps
+    sx = -r00 * sps + r01 * cps; sy = -r10 * sps + r11 * cps; sz = -r20 * sps + r21 * cps
+    h, nxr, nyr, nzr = road.height_and_normal(cx, cy)
+    dist = (cz - h) * nzr
+    r0 = tyres.radius_m
+    defl = r0 - dist
+    fz = fx = fy = mz = 0.0
+    alpha = kappa = re = 0.0
+    Fx = Fy = Fz = mx = my = mzz = ox = oy = oz = 0.0
+    if defl > 0.0:
+        vn = ucx * nxr + ucy * nyr + ucz * nzr
+        fz = tyres.vertical(defl, -vn)
+    if fz > 0.0:
+        spin_rate = v[ispin] + wx * sx + wy * sy + wz * sz
+        d = hx * nxr + hy * nyr + hz * nzr
+        tx, ty, tz = hx - d * nxr, hy - d * nyr, hz - d * nzr
+        tn = 1.0 / math.sqrt(tx * tx + ty * ty + tz * tz)
+        tx *= tn; ty *= tn; tz *= tn
+        yx = nyr * tz - nzr * ty; yy = nzr * tx - nxr * tz; yz = nxr * ty - nyr * tx
+        vlong = ucx * tx + ucy * ty + ucz * tz
+        vlat = ucx * yx + ucy * yy + ucz * yz
+        re = tyres.rolling_radius(fz)
+        denom = abs(vlong)
+        if denom < vmin:
+            denom = vmin
+        kappa = (spin_rate * re - vlong) / denom
+        alpha = math.atan2(-vlat, denom)   # ISO: + when the wheel slides to the right
+        # ISO inclination: + tilts the top to -y; negative camber (top inboard) is + on the left.
+        gamma = -side * poly_eval(cpoly, zt)
+        fx, fy, mz = tyres.horizontal(i, fz, alpha, kappa, gamma)
+        rl = r0 - defl
+        ox, oy, oz = -rl * nxr, -rl * nyr, -rl * nzr
+        Fx = fx * tx + fy * yx + fz * nxr
+        Fy = fx * ty + fy * yy + fz * nyr
+        Fz = fx * tz + fy * yz + fz * nzr
+        mx = oy * Fz - oz * Fy + mz * nxr
+        my = oz * Fx - ox * Fz + mz * nyr
+        mzz = ox * Fy - oy * Fx + mz * nzr
+    return (fz, alpha, kappa, fx, fy, mz, Fx, Fy, Fz, mx, my, mzz, ox, oy, oz, rx, ry, rz,
+            ax_w, ay_w, az_w, sx, sy, sz, delta, q, qd, re)
+
+
+def flatten_corners(model: CarModel):
+    """The per-corner constants of ``model`` as the tuples :func:`corner_tyre` reads."""
+    out = []
+    for i, c in enumerate(model.setup.corners):
+        steer_q = model.steer_q[i] if i < 2 else -1
+        steer_v = model.steer_v[i] - model.nq if i < 2 else -1
+        out.append((
+            c.wheel_centre_V, c.travel_axis_V, model.travel_q[i], model.travel_v[i] - model.nq,
+            steer_q, steer_v, model.spin_v[i] - model.nq, c.damper_ratio, c.damper_table,
+            c.camber_poly, c.toe_poly, c.side, c.travel_axis_V[2]))
+    return out
+
+
 class CarForces(LeafSystem):
     """All non-gravity forces on the car, as generalised forces. See the module docstring."""
 
-    def __init__(self, model: CarModel, road, tyres, *, aero=None, steering: SteeringServo | None = None,
-                 min_speed_mps: float = 1.0):
+    def __init__(self, model: CarModel, road, tyres, *, aero: AeroParams | None = None,
+                 brakes: BrakeParams | None = None, wind_speed_mps: float = 0.0,
+                 wind_from_deg: float = 0.0,
+                 rolling_resistance: float | None = None,
+                 steering: SteeringServo | None = None, min_speed_mps: float = 1.0):
         super().__init__()
         self.set_name("car_forces")
+        if aero is not None:
+            aero.validate("CarForces.aero")
+        if brakes is not None:
+            brakes.validate("CarForces.brakes")
         self._model = model
         self._road = road
         self._tyres = tyres
         self._aero = aero
+        self._brakes = brakes
+        self._wind = (float(wind_speed_mps), float(wind_from_deg))
+        if rolling_resistance is None:  # a tyre property; LinearVerticalTyre has none
+            rolling_resistance = getattr(tyres, "rolling_resistance_coeff", 0.0)
+        self._crr = float(rolling_resistance)
         self._steer = steering or SteeringServo()
         self._vmin = min_speed_mps
         nx = model.nq + model.nv
@@ -124,22 +266,13 @@ class CarForces(LeafSystem):
         self._wheel_port = self.DeclareVectorOutputPort(
             "wheel_data", 20, self._CalcWheelData,
             prerequisites_of_calc={self.all_input_ports_ticket()})
-        # Flatten the setup into plain tuples for the hot loop.
         s = model.setup
-        self._corners = []
-        for i, c in enumerate(s.corners):
-            steer_q = model.steer_q[i] if i < 2 else -1
-            steer_v = model.steer_v[i] - model.nq if i < 2 else -1
-            self._corners.append((
-                c.wheel_centre_V, c.travel_axis_V, model.travel_q[i], model.travel_v[i] - model.nq,
-                steer_q, steer_v, model.spin_v[i] - model.nq, c.damper_ratio, c.damper_table,
-                c.camber_poly, c.toe_poly, c.side, c.travel_axis_V[2]))
+        self._corners = flatten_corners(model)
         self._axles = []
         for axle, (iL, iR) in ((s.front, (0, 1)), (s.rear, (2, 3))):
             self._axles.append((iL, iR, axle.axis_a_z, axle.third_rate_N_per_m,
                                 axle.third_damping_Ns_per_m))
         self._c0v = model.chassis_v0 - model.nq
-        self._last = None
 
     # -- ports --------------------------------------------------------------------------
     def plant_state_input_port(self):
@@ -154,22 +287,53 @@ class CarForces(LeafSystem):
     def wheel_data_output_port(self):
         return self._wheel_port
 
+    @property
+    def corners(self):
+        return self._corners
+
     # -- physics -------------------------------------------------------------------------
-    def compute(self, x: list[float], cmd: list[float]):
-        """Generalised forces (list of nv floats) and wheel data for state ``x``, command ``cmd``."""
+    def aero_generalized(self, K):
+        """Aero ``(Mx, My, Mz about Bo, Fx, Fy, Fz)`` in W for chassis kinematics ``K``, and
+        ``(drag_N, downforce_N, pitch_deg, v_air_x_V, v_air_y_V)``."""
+        p = self._aero
+        (r00, r01, r02, r10, r11, r12, r20, r21, r22, _, _, _, wx, wy, wz, vx, vy, vz) = K
+        ws, wd = self._wind
+        if ws != 0.0:
+            vx, vy = relative_air_velocity((vx, vy), ws, wd)
+        # Air-relative velocity of the chassis origin in V (R^T v).
+        ux = r00 * vx + r10 * vy + r20 * vz
+        uy = r01 * vx + r11 * vy + r21 * vz
+        # Pitch about +y_V relative to the world horizontal: R_WB[2,0] = -sin(pitch_y).
+        s = -r20
+        pitch_y = math.asin(s if -1.0 < s < 1.0 else math.copysign(1.0, s))
+        pitch_deg = -math.degrees(pitch_y)
+        Mx, My, Mz, Fx, Fy, Fz = aero_wrench(p, ux, uy, pitch_deg)
+        # To W, then shift the moment from the reference point to Bo: M_Bo = M + r x F.
+        FX = r00 * Fx + r01 * Fy + r02 * Fz
+        FY = r10 * Fx + r11 * Fy + r12 * Fz
+        FZ = r20 * Fx + r21 * Fy + r22 * Fz
+        MX = r00 * Mx + r01 * My + r02 * Mz
+        MY = r10 * Mx + r11 * My + r12 * Mz
+        MZ = r20 * Mx + r21 * My + r22 * Mz
+        bx, bz = p.cop_reference_x_m, p.cop_reference_z_m
+        lx = r00 * bx + r02 * bz; ly = r10 * bx + r12 * bz; lz = r20 * bx + r22 * bz
+        MX += ly * FZ - lz * FY
+        MY += lz * FX - lx * FZ
+        MZ += lx * FY - ly * FX
+        return (MX, MY, MZ, FX, FY, FZ), (math.hypot(Fx, Fy), -Fz, pitch_deg, ux, uy)
+
+    def compute(self, x: list[float], cmd: list[float], parts: dict | None = None):
+        """Generalised forces (list of nv floats) and wheel data for state ``x``, command ``cmd``.
+
+        With ``parts`` (a dict), the spin-joint torques ``drive``, ``brake`` and ``rolling``
+        (4 each, N m) and the aero generalised 6-vector ``aero`` are stored in it (for energy
+        bookkeeping; the rest of ``tau`` is tyres, dampers, third elements and steering).
+        """
         nq = self._nq
-        qw, qx, qy, qz = x[0], x[1], x[2], x[3]
-        inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        qw *= inv; qx *= inv; qy *= inv; qz *= inv
-        # R_WB (rows).
-        r00 = 1 - 2 * (qy * qy + qz * qz); r01 = 2 * (qx * qy - qw * qz); r02 = 2 * (qx * qz + qw * qy)
-        r10 = 2 * (qx * qy + qw * qz); r11 = 1 - 2 * (qx * qx + qz * qz); r12 = 2 * (qy * qz - qw * qx)
-        r20 = 2 * (qx * qz - qw * qy); r21 = 2 * (qy * qz + qw * qx); r22 = 1 - 2 * (qx * qx + qy * qy)
-        px, py, pz = x[4], x[5], x[6]
-        v = x[nq:]
         c0 = self._c0v
-        wx, wy, wz = v[c0], v[c0 + 1], v[c0 + 2]
-        vx, vy, vz = v[c0 + 3], v[c0 + 4], v[c0 + 5]
+        K = chassis_kinematics(x, nq, c0)
+        r02, r12, r22 = K[2], K[5], K[8]
+        v = x[nq:]
         tau = [0.0] * self._nv
         wheel = [0.0] * 20
         steer_cmd = cmd[0]
@@ -177,75 +341,20 @@ class CarForces(LeafSystem):
         tyres = self._tyres
         road = self._road
         vmin = self._vmin
-        for i, (wc, ax, iq, iv, sq, sv, ispin, dratio, dtable, cpoly, tpoly, side, a_z) in \
-                enumerate(self._corners):
-            q = x[iq]
-            qd = v[iv]
-            # Wheel centre in B and W.
-            bx = wc[0] + ax[0] * q; by = wc[1] + ax[1] * q; bz = wc[2] + ax[2] * q
-            rx = r00 * bx + r01 * by + r02 * bz
-            ry = r10 * bx + r11 * by + r12 * bz
-            rz = r20 * bx + r21 * by + r22 * bz
-            cx, cy, cz = px + rx, py + ry, pz + rz
-            # Velocity of the wheel centre in W.
-            ax_w = r00 * ax[0] + r01 * ax[1] + r02 * ax[2]
-            ay_w = r10 * ax[0] + r11 * ax[1] + r12 * ax[2]
-            az_w = r20 * ax[0] + r21 * ax[1] + r22 * ax[2]
-            ucx = vx + wy * rz - wz * ry + ax_w * qd
-            ucy = vy + wz * rx - wx * rz + ay_w * qd
-            ucz = vz + wx * ry - wy * rx + az_w * qd
-            # Heading of the wheel plane in B: steer joint + kinematic toe (toe-in +).
-            zt = a_z * q
-            delta = x[sq] if sq >= 0 else 0.0
-            psi = delta - side * poly_eval(tpoly, zt)
-            cps, sps = math.cos(psi), math.sin(psi)
-            # Wheel forward and spin axes in W.
-            hx = r00 * cps + r01 * sps; hy = r10 * cps + r11 * sps; hz = r20 * cps + r21 * sps
-            sx = -r00 * sps + r01 * cps; sy = -r10 * sps + r11 * cps; sz = -r20 * sps + r21 * cps
-            h, nxr, nyr, nzr = road.height_and_normal(cx, cy)
-            # Distance from the wheel centre to the road plane (through (cx, cy, h)) along n.
-            dist = (cz - h) * nzr
-            r0 = tyres.radius_m
-            defl = r0 - dist
-            spin_rate = v[ispin] + wx * sx + wy * sy + wz * sz
-            fz = fx = fy = mz = 0.0
-            alpha = kappa = 0.0
-            if defl > 0.0:
-                vn = ucx * nxr + ucy * nyr + ucz * nzr
-                fz = tyres.vertical(defl, -vn)
+        crr = self._crr
+        brk = (brake_torques(self._brakes, cmd[3], [v[c[6]] for c in self._corners])
+               if self._brakes is not None else None)
+        roll = [0.0] * 4
+        for i, corner in enumerate(self._corners):
+            iv, sv, ispin = corner[3], corner[5], corner[6]
+            (fz, alpha, kappa, fx, fy, mz, Fx, Fy, Fz, mx, my, mzz, ox, oy, oz, rx, ry, rz,
+             ax_w, ay_w, az_w, sx, sy, sz, delta, q, qd, re) = corner_tyre(
+                i, corner, K, x, v, road, tyres, vmin)
             if fz > 0.0:
-                # Tyre frame: xt = heading projected on the road plane, yt = n x xt.
-                d = hx * nxr + hy * nyr + hz * nzr
-                tx, ty, tz = hx - d * nxr, hy - d * nyr, hz - d * nzr
-                tn = 1.0 / math.sqrt(tx * tx + ty * ty + tz * tz)
-                tx *= tn; ty *= tn; tz *= tn
-                yx = nyr * tz - nzr * ty; yy = nzr * tx - nxr * tz; yz = nxr * ty - nyr * tx
-                vlong = ucx * tx + ucy * ty + ucz * tz
-                vlat = ucx * yx + ucy * yy + ucz * yz
-                re = tyres.rolling_radius(fz)
-                denom = abs(vlong)
-                if denom < vmin:
-                    denom = vmin
-                kappa = (spin_rate * re - vlong) / denom
-                alpha = math.atan2(-vlat, denom)   # ISO: + when the wheel slides to the right
-                # ISO inclination: + tilts the top to -y; negative camber (top inboard) is + on the left.
-                gamma = -side * poly_eval(cpoly, zt)
-                fx, fy, mz = tyres.horizontal(i, fz, alpha, kappa, gamma)
-                # Contact point relative to the wheel centre: -(r0 - defl) n.
-                rl = r0 - defl
-                ox, oy, oz = -rl * nxr, -rl * nyr, -rl * nzr
-                Fx = fx * tx + fy * yx + fz * nxr
-                Fy = fx * ty + fy * yy + fz * nyr
-                Fz = fx * tz + fy * yz + fz * nzr
-                # Moment about the wheel centre: o x F + Mz n.
-                mx = oy * Fz - oz * Fy + mz * nxr
-                my = oz * Fx - ox * Fz + mz * nyr
-                mzz = ox * Fy - oy * Fx + mz * nzr
-                # Chassis: force at the contact point, moment about Bo.
-                lx, ly, lz = rx + ox, ry + oy, rz + oz
-                tau[c0] += ly * Fz - lz * Fy + mz * nxr
-                tau[c0 + 1] += lz * Fx - lx * Fz + mz * nyr
-                tau[c0 + 2] += lx * Fy - ly * Fx + mz * nzr
+                # Chassis: moment about Bo = r x F + (moment about the wheel centre).
+                tau[c0] += ry * Fz - rz * Fy + mx
+                tau[c0 + 1] += rz * Fx - rx * Fz + my
+                tau[c0 + 2] += rx * Fy - ry * Fx + mzz
                 tau[c0 + 3] += Fx
                 tau[c0 + 4] += Fy
                 tau[c0 + 5] += Fz
@@ -253,17 +362,19 @@ class CarForces(LeafSystem):
                 if sv >= 0:
                     tau[sv] += mx * r02 + my * r12 + mzz * r22
                 tau[ispin] += mx * sx + my * sy + mzz * sz
-            # Corner damper.
-            tau[iv] -= dratio * damper_force(dtable, dratio * qd)
-            # Drive torque on the spin joint.
+                if crr:
+                    roll[i] = -crr * fz * re * math.tanh(v[ispin] / ROLLING_SPIN_SCALE_RADPS)
+                    tau[ispin] += roll[i]
+            dratio = corner[7]
+            tau[iv] -= dratio * damper_force(corner[8], dratio * qd)
             tau[ispin] += drive[i]
-            # Steering servo.
+            if brk is not None:
+                tau[ispin] += brk[i]
             if sv >= 0:
                 tau[sv] += self._steer.kp_Nm_per_rad * (steer_cmd - delta) - self._steer.kd_Nms_per_rad * v[sv]
             j = 5 * i
             wheel[j] = fz; wheel[j + 1] = alpha; wheel[j + 2] = kappa; wheel[j + 3] = fx
             wheel[j + 4] = fy
-        # Third (heave) elements.
         corners = self._corners
         for iL, iR, a_z, k3, c3 in self._axles:
             if k3 == 0.0 and c3 == 0.0:
@@ -275,6 +386,16 @@ class CarForces(LeafSystem):
             f = -0.5 * a_z * (k3 * hgt + c3 * hdot)
             tau[corners[iL][3]] += f
             tau[corners[iR][3]] += f
+        aero_g = None
+        if self._aero is not None:
+            aero_g, _ = self.aero_generalized(K)
+            for k in range(6):
+                tau[c0 + k] += aero_g[k]
+        if parts is not None:
+            parts["drive"] = list(drive)
+            parts["brake"] = list(brk) if brk is not None else [0.0] * 4
+            parts["rolling"] = roll
+            parts["aero"] = list(aero_g) if aero_g is not None else [0.0] * 6
         return tau, wheel
 
     def _CalcGeneralizedForce(self, context, output):

@@ -31,11 +31,13 @@ TRACK_COLUMNS = ("s_m", "x_m", "y_m", "z_m", "heading_rad", "curvature_1pm", "gr
                  "width_left_m", "width_right_m")
 MIN_POINTS = 20
 MAX_LOOP_GAP_M = 50.0
+MAX_STEP_M = 500.0              # a larger jump between points is a corrupt point, not a track
 DEFAULT_WIDTH_M = 11.0          # total width when the input has none (docs/assumptions.d/tracks.md)
-SPLINE_SIGMA_XY_M = 1.0         # assumed GPS/centreline position noise for the smoothing spline
-SPLINE_SIGMA_Z_M = 0.6          # assumed elevation noise (1 m quantisation + GPS height noise)
+PSPLINE_KNOT_M = 2.0            # knot spacing of the periodic smoothing spline
+PSPLINE_WAVELENGTH_M = 20.0     # its half-power wavelength (shorter wiggles are noise)
 JACOBI_PASSES = 10              # dissertation Appendix B
-ELEV_SIGMA_M = 40.0             # Gaussian low-pass of the elevation profile (spline method)
+ELEV_KNOT_M = 5.0               # knot spacing of the elevation smoothing spline
+ELEV_WAVELENGTH_M = 200.0       # its half-power wavelength (the heights are quantised to 1 m)
 ELEV_OUTLIER_M = 4.0            # |h - local median| above this is rejected
 CORNER_RADIUS_M = 150.0         # a corner is where the radius is below this ...
 CORNER_MIN_LENGTH_M = 10.0      # ... for at least this long; same-hand runs closer than
@@ -576,10 +578,42 @@ def _validate_geometry(e, n, where, source, open_loop, closed_explicitly=False):
     if rep.size:
         i = int(rep[0]) + 1
         raise InputError(f"{where[i]}: point: expected a new position, found a repeat of the previous point")
+    far = np.flatnonzero(d > MAX_STEP_M)
+    if far.size:
+        i = int(far[0]) + 1
+        raise InputError(f"{where[i]}: point: expected within {MAX_STEP_M:g} m of the previous point, "
+                         f"found {d[i - 1]:.0f} m")
     gap = float(np.hypot(e[-1] - e[0], n[-1] - n[0]))
+    if gap > MAX_STEP_M:
+        raise InputError(f"{where[-1]}: loop: expected the last point within {MAX_STEP_M:g} m of the "
+                         f"first, found {gap:.0f} m")
     if gap > MAX_LOOP_GAP_M and not (open_loop or closed_explicitly):
         raise InputError(f"{where[-1]}: loop: expected the last point within {MAX_LOOP_GAP_M:g} m of the "
                          f"first (a closed lap; pass --open to close it anyway), found {gap:.1f} m")
+
+
+def _periodic_pspline(u: np.ndarray, y: np.ndarray, period: float, k: int = 5, q: int = 3,
+                      knot_m: float | None = None, wavelength_m: float | None = None):
+    """Periodic P-spline (Eilers and Marx): B-splines of degree k on uniform knots, a q-th
+    difference penalty scaled so the filter's half-power wavelength is PSPLINE_WAVELENGTH_M
+    whatever the point density. Returns a BSpline in u (curvature continuous for k >= 3)."""
+    from scipy.interpolate import BSpline
+
+    knot_m = knot_m or PSPLINE_KNOT_M
+    wavelength_m = wavelength_m or PSPLINE_WAVELENGTH_M
+    nb = max(int(round(period / knot_m)), 2 * k + 2)
+    h = period / nb
+    t = np.arange(-k, nb + k + 1) * h
+    B = BSpline.design_matrix(np.mod(u, period), t, k).toarray()
+    Bp = B[:, :nb].copy()
+    Bp[:, :k] += B[:, nb:]
+    D = np.eye(nb)
+    for _ in range(q):
+        D = D - np.roll(D, 1, axis=1)                 # circulant differences
+    rho = len(u) / period                             # points per metre
+    lam = rho * (wavelength_m / (2 * np.pi)) ** (2 * q) / h ** (2 * q - 1)
+    c = np.linalg.solve(Bp.T @ Bp + lam * (D.T @ D), Bp.T @ y)
+    return BSpline(t, c[np.arange(nb + k) % nb], k, extrapolate="periodic")
 
 
 def _signed_area(x, y) -> float:
@@ -638,7 +672,7 @@ def build_track(trace: Trace, *, lap_length_m: float | None = None, smoothing: s
                 name: str | None = None) -> Track:
     """The pipeline: ENU (pymap3d), direction, smoothing, rotation to +x, optional scaling,
     elevation masking/outlier rejection/smoothing, resampling at ~1 m. Units: metres."""
-    from scipy.interpolate import CubicSpline, splev, splprep
+    from scipy.interpolate import CubicSpline
 
     if smoothing not in ("spline", "jacobi"):
         raise InputError(f"--smoothing: expected spline or jacobi, found {smoothing!r}")
@@ -667,12 +701,11 @@ def build_track(trace: Trace, *, lap_length_m: float | None = None, smoothing: s
     period = float(u[-1])
     ec, nc = np.r_[e, e[0]], np.r_[n, n[0]]
     if smoothing == "spline":
-        m = len(e)
-        tck, _ = splprep([ec, nc], u=u, s=m * SPLINE_SIGMA_XY_M ** 2, per=1, k=5, quiet=1)
+        spl = _periodic_pspline(u[:-1], np.column_stack([e, n]), period)
         def pos(uu, der=0):
-            return np.array(splev(np.mod(uu, period), tck, der=der))
-        how = (f"periodic quintic smoothing spline (scipy splprep per=1, k=5, "
-               f"s = n * ({SPLINE_SIGMA_XY_M:g} m)^2)")
+            return spl(np.mod(uu, period), der).T
+        how = (f"periodic quintic penalised smoothing spline (knots every ~{PSPLINE_KNOT_M:g} m, "
+               f"3rd-difference penalty, half-power wavelength {PSPLINE_WAVELENGTH_M:g} m)")
     else:
         # the dissertation smoothed dense logger samples: resample the polygon at ~1 m first
         m1 = max(int(round(period)), MIN_POINTS)
@@ -718,10 +751,15 @@ def build_track(trace: Trace, *, lap_length_m: float | None = None, smoothing: s
     if has_z:
         h_grid = _fill_periodic(s_pts, h, length, s_out)
         if smoothing == "spline":
-            z_abs, grade = _gauss_periodic(h_grid, ELEV_SIGMA_M / (length / N), length / N)
+            ok = np.isfinite(h)
+            sz = np.interp(u[:-1], uf, sf)[ok]           # unscaled s of the valid heights
+            zs = _periodic_pspline(sz, h[ok], length_xy, knot_m=ELEV_KNOT_M, wavelength_m=ELEV_WAVELENGTH_M)
+            z_abs = zs(s_out / scale)
+            grade = zs(s_out / scale, 1) / scale
             zproc = (f"masked {n_missing} missing and {n_out} outlying heights "
-                     f"(> {ELEV_OUTLIER_M:g} m from the 7-point median), linear in s, periodic "
-                     f"Gaussian low-pass (sigma {ELEV_SIGMA_M:g} m); grade is its exact derivative")
+                     f"(> {ELEV_OUTLIER_M:g} m from the 7-point median), periodic quintic penalised "
+                     f"smoothing spline of h(s) (knots every {ELEV_KNOT_M:g} m, half-power wavelength "
+                     f"{ELEV_WAVELENGTH_M:g} m); grade is its derivative")
         else:
             z_abs = _jacobi(h_grid)
             grade = (np.roll(z_abs, -1) - np.roll(z_abs, 1)) / (2 * length / N)

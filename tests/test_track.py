@@ -128,7 +128,8 @@ def test_geometry_is_consistent(zw):
     mid = 0.5 * (zw.heading[1:] + zw.heading[:-1])
     err = np.angle(np.exp(1j * (d - mid)))
     assert np.abs(err).max() < 2e-3
-    assert np.sum(np.hypot(np.diff(zw.x), np.diff(zw.y))) == pytest.approx(zw.length, rel=2e-4)
+    closed_x, closed_y = np.r_[zw.x, zw.x[0]], np.r_[zw.y, zw.y[0]]
+    assert np.sum(np.hypot(np.diff(closed_x), np.diff(closed_y))) == pytest.approx(zw.length, rel=2e-4)
 
 
 def test_jacobi_is_kept_for_comparison_and_is_rougher(zw_raw):
@@ -144,7 +145,8 @@ def test_scaling_to_the_motec_lap(zw_raw):
     assert t.length == pytest.approx(2203.0)
     np.testing.assert_allclose(t.z.max() - t.z.min(), zw_raw.z.max() - zw_raw.z.min(), rtol=1e-6)
     tight = min(t.corners(), key=lambda c: c["min_radius_m"])
-    assert tight["min_radius_m"] == pytest.approx(20.7 * 2203.0 / zw_raw.length, rel=0.02)
+    tight0 = min(zw_raw.corners(), key=lambda c: c["min_radius_m"])
+    assert tight["min_radius_m"] == pytest.approx(tight0["min_radius_m"] * 2203.0 / zw_raw.length, rel=0.01)
 
 
 def test_kyalami_committed_runs_clockwise():
@@ -162,7 +164,7 @@ def test_round_trip_through_synthetic_vbo(tmp_path, zw):
     assert rb.length == pytest.approx(zw.length, abs=0.5)
     s, n = zw.project(rb.x, rb.y)
     assert np.abs(n).max() < 0.5
-    np.testing.assert_allclose(rb.z, zw.z, atol=0.5)
+    np.testing.assert_allclose(rb.z, np.interp(s, zw.s, zw.z, period=zw.length), atol=0.5)
 
 
 # --- projection ----------------------------------------------------------------------------
@@ -173,7 +175,9 @@ def test_project_inverts_to_world(zw):
     x, y = zw.to_world(s, n)
     s2, n2 = zw.project(x, y)
     ds = np.angle(np.exp(2j * np.pi * (s2 - s) / zw.length)) * zw.length / (2 * np.pi)
-    np.testing.assert_allclose(ds, 0, atol=0.02)
+    # to_world offsets along the interpolated heading, project() uses the 1 m chords: they
+    # disagree in s by up to |n| kappa ds / 2 = 5 m * 0.045 / m * 1 m / 2 = 0.11 m in the hairpin
+    np.testing.assert_allclose(ds, 0, atol=0.12)
     np.testing.assert_allclose(n2, n, atol=0.01)
     for i in range(50):           # the scalar path with a hint agrees with the vector path
         a, b = zw.project(float(x[i]), float(y[i]), s_hint=float(s[i]) - 0.7)
