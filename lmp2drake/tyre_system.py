@@ -1,0 +1,93 @@
+"""Four tyres from the plant state to the plant's applied-spatial-force input (issue 3).
+
+``TyreSystem(model, road, tyres)`` reads the plant state vector (``[q; v]``) once, evaluates
+the per-corner tyre kinematics and forces with :func:`lmp2drake.car_forces.corner_tyre` (the
+same function :class:`~lmp2drake.car_forces.CarForces` uses; no kinematics are written
+twice) and outputs a ``std::vector<ExternallyAppliedSpatialForce>`` of four entries, one per
+wheel body (fl, fr, rl, rr). Each force is applied at the wheel body origin (the wheel
+centre, ``p_BoBq_B = 0``) as ``F_Bq_W = (o x F + Mz n, F)`` with ``o`` the contact point
+relative to the wheel centre, so the spin angle is never needed.
+
+Ports: input ``plant_state`` (nq + nv); output ``spatial_forces`` (abstract, 4 entries) for
+``plant.get_applied_spatial_force_input_port()``; output ``wheel_data`` (20, as CarForces:
+``[fz, alpha, kappa, fx, fy]`` per corner).
+
+Only the tyres: dampers, third elements, steering, aero and brakes stay in CarForces.
+"""
+from __future__ import annotations
+
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.framework import LeafSystem
+
+from .car_forces import chassis_kinematics, corner_tyre, flatten_corners
+from .plant import CarModel
+from .suspension import CORNERS
+
+
+class TyreSystem(LeafSystem):
+    """Four Pac89 (or vertical-only) tyres as spatial forces on the wheel bodies."""
+
+    def __init__(self, model: CarModel, road, tyres, *, min_speed_mps: float = 1.0):
+        super().__init__()
+        self.set_name("tyres")
+        self._road, self._tyres, self._vmin = road, tyres, min_speed_mps
+        self._nq = model.nq
+        self._c0v = model.chassis_v0 - model.nq
+        self._corners = flatten_corners(model)
+        self._bodies = [model.wheel(c).index() for c in CORNERS]
+        self._state_port = self.DeclareVectorInputPort("plant_state", model.nq + model.nv)
+
+        self._esf = []
+        for b in self._bodies:
+            f = ExternallyAppliedSpatialForce()
+            f.body_index = b
+            f.p_BoBq_B = [0.0, 0.0, 0.0]
+            f.F_Bq_W = SpatialForce([0.0] * 3, [0.0] * 3)
+            self._esf.append(f)
+
+        def _alloc():
+            return AbstractValue.Make(list(self._esf))
+
+        self._force_port = self.DeclareAbstractOutputPort(
+            "spatial_forces", _alloc, self._CalcSpatialForces,
+            prerequisites_of_calc={self.all_input_ports_ticket()})
+        self._wheel_port = self.DeclareVectorOutputPort(
+            "wheel_data", 20, self._CalcWheelData,
+            prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def plant_state_input_port(self):
+        return self._state_port
+
+    def spatial_forces_output_port(self):
+        return self._force_port
+
+    def wheel_data_output_port(self):
+        return self._wheel_port
+
+    def compute(self, x: list[float]):
+        """Per corner ``(M_W(3) about the wheel centre, F_W(3))`` and the 20 wheel-data values."""
+        nq = self._nq
+        K = chassis_kinematics(x, nq, self._c0v)
+        v = x[nq:]
+        road, tyres, vmin = self._road, self._tyres, self._vmin
+        wrenches = []
+        wheel = [0.0] * 20
+        for i, corner in enumerate(self._corners):
+            r = corner_tyre(i, corner, K, x, v, road, tyres, vmin)
+            wrenches.append((r[9], r[10], r[11], r[6], r[7], r[8]))
+            j = 5 * i
+            wheel[j:j + 5] = r[0:5]
+        return wrenches, wheel
+
+    def _CalcSpatialForces(self, context, output):
+        wrenches, _ = self.compute(self._state_port.Eval(context).tolist())
+        out = self._esf
+        for f, w in zip(out, wrenches):
+            f.F_Bq_W = SpatialForce(w[0:3], w[3:6])
+        output.set_value(out)
+
+    def _CalcWheelData(self, context, output):
+        _, wheel = self.compute(self._state_port.Eval(context).tolist())
+        output.set_value(wheel)
