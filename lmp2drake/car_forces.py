@@ -153,7 +153,7 @@ def corner_tyre(i: int, corner, K, x, v, road, tyres, vmin: float):
     Returns ``(fz, alpha, kappa, fx, fy, mz, F_W(3), M_W(3), o_W(3), r_W(3), a_W(3), s_W(3),
     delta, q, qd, r_e)``: ISO wheel-frame forces; the contact force in W; its moment about the
     wheel centre (contact lever ``o`` x F + Mz n) in W; the contact point relative to the wheel
-    centre; the wheel centre relative to Bo; the travel axis and the spin axis in W; steer
+    centre; the wheel centre relative to Bo; the travel axis and the spin-joint axis in W; steer
     angle, travel, travel rate and effective rolling radius (0 when airborne).
     """
     (r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz, wx, wy, wz, vx, vy, vz) = K
@@ -177,7 +177,13 @@ def corner_tyre(i: int, corner, K, x, v, road, tyres, vmin: float):
     psi = delta - side * poly_eval(tpoly, zt)
     cps, sps = math.cos(psi), math.sin(psi)
     hx = r00 * cps + r01 * sps; hy = r10 * cps + r11 * sps; hz = r20 * cps + r21 * sps
-    sx = -r00 * sps + r01 * cps; sy = -r10 * sps + r11 * cps; sz = -r20 * sps + r21 * cps
+    # Spin axis of the plant's spin joint in W: chassis y turned by the steer joint only (the
+    # kinematic toe is a tyre-heading effect, not a plant rotation).
+    if sq >= 0:
+        cd_, sd_ = math.cos(delta), math.sin(delta)
+        sx = -r00 * sd_ + r01 * cd_; sy = -r10 * sd_ + r11 * cd_; sz = -r20 * sd_ + r21 * cd_
+    else:
+        sx, sy, sz = r01, r11, r21
     h, nxr, nyr, nzr = road.height_and_normal(cx, cy)
     dist = (cz - h) * nzr
     r0 = tyres.radius_m

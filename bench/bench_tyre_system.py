@@ -1,0 +1,90 @@
+"""Microseconds per output callback: TyreSystem, CarForces (tyres only; + aero + brakes),
+beside an empty LeafSystem callback reading the same state input (the floor).
+
+Each system's output port is evaluated on a car rolling at 30 m/s with a slip angle; the
+cache is invalidated between calls by touching the plant state.
+Run: .venv/bin/python bench/bench_tyre_system.py
+"""
+from __future__ import annotations
+
+import timeit
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+from lmp2drake.aero import AeroParams
+from lmp2drake.brakes import BrakeParams
+from lmp2drake.car import load_car
+from lmp2drake.car_forces import CarForces, PacejkaTyreSet
+from lmp2drake.diagram import set_static_state
+from lmp2drake.geometry import car_geometry
+from lmp2drake.plant import add_car
+from lmp2drake.roads_basic import FlatRoad
+from lmp2drake.tir import load_tyre
+from lmp2drake.tyre_system import TyreSystem
+
+
+class Empty(LeafSystem):
+    def __init__(self, nx):
+        super().__init__()
+        self._p = self.DeclareVectorInputPort("plant_state", nx)
+        self.DeclareVectorOutputPort("y", 1, self._calc,
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def _calc(self, context, output):
+        self._p.Eval(context).tolist()
+        output.SetAtIndex(0, 0.0)
+
+
+def main() -> None:
+    car = load_car("lmp2-3sds")
+    tyres = PacejkaTyreSet(load_tyre("modified"))
+    b = DiagramBuilder()
+    m = add_car(b, car, car_geometry(car).setup, tyre_radius_m=tyres.radius_m, tyre_width_m=0.3)
+    nx = m.nq + m.nv
+    road = FlatRoad()
+    systems = {
+        "empty LeafSystem callback (floor)": (b.AddSystem(Empty(nx)), 0),
+        "TyreSystem (4 tyres -> spatial forces)": (b.AddSystem(TyreSystem(m, road, tyres)), 0),
+        "CarForces, tyres + suspension + steer": (b.AddSystem(CarForces(m, road, tyres)), 0),
+        "CarForces + aero + brakes": (b.AddSystem(CarForces(m, road, tyres, aero=AeroParams(),
+                                                            brakes=BrakeParams())), 0),
+    }
+    for k, (sys_, _) in enumerate(systems.values()):
+        sys_.set_name(f"system_{k}")
+        b.Connect(m.plant.get_state_output_port(), sys_.get_input_port(0))
+        if sys_.num_input_ports() > 1:
+            b.ExportInput(sys_.get_input_port(1), f"command_{k}")
+    d = b.Build()
+    ctx = d.CreateDefaultContext()
+    for i in range(d.num_input_ports()):
+        d.get_input_port(i).FixValue(ctx, [0.02, 0.0, 0.0, 0.3])
+    pc = m.plant.GetMyMutableContextFromRoot(ctx)
+    set_static_state(pc, m, tyre_stiffness_N_per_m=tyres.stiffness_N_per_m,
+                     tyre_radius_m=tyres.radius_m, speed_mps=30.0)
+    v = m.plant.GetVelocities(pc).copy()
+    v[m.chassis_v0 - m.nq + 4] = 1.0
+    m.plant.SetVelocities(pc, v)
+    n = 3000
+
+    def touch():
+        m.plant.SetVelocities(pc, v)
+
+    t_touch = min(timeit.repeat(touch, number=n, repeat=5)) / n
+    print(f"{'system':45s} {'us/callback':>12s} {'x floor':>8s}")
+    floor = None
+    for name, (sys_, port) in systems.items():
+        sc = sys_.GetMyContextFromRoot(ctx)
+        out = sys_.get_output_port(port)
+
+        def call():
+            m.plant.SetVelocities(pc, v)
+            out.Eval(sc)
+        t = min(timeit.repeat(call, number=n, repeat=5)) / n - t_touch
+        floor = floor or t
+        print(f"{name:45s} {t * 1e6:12.1f} {t / floor:8.2f}")
+    print(f"(state-touch overhead {t_touch * 1e6:.1f} us subtracted; target: 4-tyre callback <= 35 us)")
+
+
+if __name__ == "__main__":
+    main()
