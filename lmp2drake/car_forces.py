@@ -56,7 +56,6 @@ from .aero import AeroParams, aero_wrench, relative_air_velocity
 from .brakes import BrakeParams, brake_torques
 from .car import damper_force
 from .plant import CarModel
-from .suspension import poly_eval
 
 WHEEL_DATA_FIELDS = ("fz_N", "alpha_rad", "kappa", "fx_N", "fy_N")
 # A (docs/assumptions.d/integration.md): rolling-resistance coefficient of a racing slick.
@@ -86,6 +85,7 @@ class LinearVerticalTyre:
         self.radius_m = radius_m
         self.k = stiffness_N_per_m
         self.stiffness_N_per_m = stiffness_N_per_m
+        self.inv_3k = 0.0  # rolling radius = unloaded radius
         self.c = damping_Ns_per_m
 
     def vertical(self, deflection_m: float, rate_mps: float) -> float:
@@ -117,6 +117,10 @@ class PacejkaTyreSet:
         self.stiffness_N_per_m = front_left.vertical_stiffness_N_per_m
         self._p0 = front_left
         self.rolling_resistance_coeff = ROLLING_RESISTANCE_COEFF
+        # Inlined in corner_tyre (must equal tyres.vertical_force / effective_rolling_radius).
+        self.k = front_left.vertical_stiffness_N_per_m
+        self.c = front_left.vertical_damping_Ns_per_m
+        self.inv_3k = 1.0 / (3.0 * self.k)
 
     def vertical(self, deflection_m: float, rate_mps: float) -> float:
         return self._vertical(self._p0, deflection_m, rate_mps)
@@ -174,7 +178,8 @@ def corner_tyre(i: int, corner, K, x, v, road, tyres, vmin: float):
     # Heading of the wheel plane in B: steer joint + kinematic toe (toe-in +).
     zt = a_z * q
     delta = x[sq] if sq >= 0 else 0.0
-    psi = delta - side * poly_eval(tpoly, zt)
+    t0, t1, t2, t3 = tpoly
+    psi = delta - side * (t0 + zt * (t1 + zt * (t2 + zt * t3)))
     cps, sps = math.cos(psi), math.sin(psi)
     hx = r00 * cps + r01 * sps; hy = r10 * cps + r11 * sps; hz = r20 * cps + r21 * sps
     # Spin axis of the plant's spin joint in W: chassis y turned by the steer joint only (the
@@ -193,7 +198,9 @@ def corner_tyre(i: int, corner, K, x, v, road, tyres, vmin: float):
     Fx = Fy = Fz = mx = my = mzz = ox = oy = oz = 0.0
     if defl > 0.0:
         vn = ucx * nxr + ucy * nyr + ucz * nzr
-        fz = tyres.vertical(defl, -vn)
+        fz = tyres.k * defl - tyres.c * vn   # radial spring-damper, no pull (tyres.vertical)
+        if fz < 0.0:
+            fz = 0.0
     if fz > 0.0:
         spin_rate = v[ispin] + wx * sx + wy * sy + wz * sz
         d = hx * nxr + hy * nyr + hz * nzr
@@ -203,14 +210,15 @@ def corner_tyre(i: int, corner, K, x, v, road, tyres, vmin: float):
         yx = nyr * tz - nzr * ty; yy = nzr * tx - nxr * tz; yz = nxr * ty - nyr * tx
         vlong = ucx * tx + ucy * ty + ucz * tz
         vlat = ucx * yx + ucy * yy + ucz * yz
-        re = tyres.rolling_radius(fz)
+        re = r0 - fz * tyres.inv_3k   # effective rolling radius (tyres.rolling_radius)
         denom = abs(vlong)
         if denom < vmin:
             denom = vmin
         kappa = (spin_rate * re - vlong) / denom
         alpha = math.atan2(-vlat, denom)   # ISO: + when the wheel slides to the right
         # ISO inclination: + tilts the top to -y; negative camber (top inboard) is + on the left.
-        gamma = -side * poly_eval(cpoly, zt)
+        c0_, c1_, c2_, c3_ = cpoly
+        gamma = -side * (c0_ + zt * (c1_ + zt * (c2_ + zt * c3_)))
         fx, fy, mz = tyres.horizontal(i, fz, alpha, kappa, gamma)
         rl = r0 - defl
         ox, oy, oz = -rl * nxr, -rl * nyr, -rl * nzr
@@ -224,6 +232,13 @@ def corner_tyre(i: int, corner, K, x, v, road, tyres, vmin: float):
             ax_w, ay_w, az_w, sx, sy, sz, delta, q, qd, re)
 
 
+def _cubic(coeffs) -> tuple[float, float, float, float]:
+    """A polynomial (lowest power first) of degree <= 3 as exactly four coefficients."""
+    if len(coeffs) > 4:
+        raise ValueError(f"expected a polynomial of degree <= 3, found {len(coeffs)} coefficients")
+    return tuple(float(c) for c in coeffs) + (0.0,) * (4 - len(coeffs))
+
+
 def flatten_corners(model: CarModel):
     """The per-corner constants of ``model`` as the tuples :func:`corner_tyre` reads."""
     out = []
@@ -233,7 +248,7 @@ def flatten_corners(model: CarModel):
         out.append((
             c.wheel_centre_V, c.travel_axis_V, model.travel_q[i], model.travel_v[i] - model.nq,
             steer_q, steer_v, model.spin_v[i] - model.nq, c.damper_ratio, c.damper_table,
-            c.camber_poly, c.toe_poly, c.side, c.travel_axis_V[2]))
+            _cubic(c.camber_poly), _cubic(c.toe_poly), c.side, c.travel_axis_V[2]))
     return out
 
 
