@@ -17,7 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import config
+from .aero import AeroParams
+from .brakes import BrakeParams
 from .errors import InputError
+from .powertrain import PowertrainParams
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 MODELS_DIR = REPO_ROOT / "models"
@@ -130,6 +133,9 @@ class CarParams:
     front: AxleParams = field(default_factory=AxleParams)
     rear: AxleParams = field(default_factory=AxleParams)
     tyre: TyreSetup = field(default_factory=TyreSetup)
+    aero: AeroParams = field(default_factory=AeroParams)
+    powertrain: PowertrainParams = field(default_factory=PowertrainParams)
+    brakes: BrakeParams = field(default_factory=BrakeParams)
 
     def validate(self, source: str) -> None:
         if self.variant == "2sds":

@@ -15,7 +15,17 @@ def test_every_assumed_car_parameter_is_documented():
               "wheel_spin_inertia_kg_m2": "spin inertia",
               "wheel_diametral_inertia_kg_m2": "diametral inertia", "damper": "damper curves",
               "static_camber_deg": "static camber", "static_toe_deg": "static toe",
-              "arb_rate_basis": "arb rate basis"}
+              "arb_rate_basis": "arb rate basis",
+              "cop_reference_x_m": "cop_reference_x_m", "cop_reference_z_m": "cop_reference_z_m",
+              "torque_curve_Nm": "full-throttle curve", "idle_rpm": "idle",
+              "idle_engage_band_rpm": "idle", "rev_limit_rpm": "rev limit",
+              "rev_limit_band_rpm": "rev limit", "engine_inertia_kg_m2": "inertia",
+              "engine_brake_Nm": "engine braking", "engine_brake_Nm_per_krpm": "engine braking",
+              "drivetrain_efficiency": "efficiency", "shift_update_period_s": "shift_update_period_s",
+              "differential": "differential", "lsd_preload_Nm": "lsd",
+              "lsd_locking_drive": "lsd", "lsd_locking_coast": "lsd",
+              "diff_slip_scale_radps": "differential", "spool_damping_Nm_s_per_rad": "spool",
+              "spin_scale_radps": "spin_scale_radps"}
     for path in CARS_DIR.glob("*.yaml"):
         for line in path.read_text().splitlines():
             if "# A:" in line:

@@ -43,3 +43,39 @@ rear:
   static_toe_deg: 0.0
 tyre:
   property_file: modified         # Table 3.5 (models/tyres/lmp2-modified.tir)
+aero:                             # Appendix A, eqs A.1-A.6 (lmp2drake.aero)
+  air_density_kg_m3: 1.225        # eq A.1/A.2
+  lift_area_m2: 2.219             # eq A.2, AL
+  cl_scale: 1.0                   # diagnosis factor (downforce), nominal 1
+  cd_scale: 1.0                   # diagnosis factor (drag), nominal 1
+  cop_reference_x_m: -1.595       # A: Cp (eq A.4) is measured from the CoG (Figure A.4)
+  cop_reference_z_m: 0.3          # A: at the CoG height
+  cop_height_above_reference_m: 0.0
+powertrain:                       # lmp2drake.powertrain
+  torque_curve_rpm: [1000, 2000, 3000, 4000, 5000, 5500, 6000, 6500, 7000, 7500, 8000, 8500, 9000]
+  torque_curve_Nm: [250, 320, 380, 430, 465, 478, 485, 482, 470, 450, 425, 390, 340]  # A: Figure A.1 not digitised
+  idle_rpm: 2000.0                # A
+  idle_engage_band_rpm: 500.0     # A
+  rev_limit_rpm: 8500.0           # A
+  rev_limit_band_rpm: 200.0       # A
+  engine_inertia_kg_m2: 0.12      # A
+  engine_brake_Nm: 20.0           # A
+  engine_brake_Nm_per_krpm: 5.0   # A
+  gear_ratios: [0.34, 0.45, 0.59, 0.72, 0.85, 0.96]   # Table A.3
+  final_drive_ratio: 3.5          # Table A.3 (Diff)
+  drivetrain_efficiency: 0.92     # A
+  shift_time_s: 0.15              # Table 4.2
+  shift_update_period_s: 0.01     # A: gear logic at 100 Hz
+  initial_gear: 4                 # Table 4.2
+  differential: lsd               # A
+  lsd_preload_Nm: 60.0            # A
+  lsd_locking_drive: 0.4          # A
+  lsd_locking_coast: 0.3          # A
+  diff_slip_scale_radps: 0.5      # A
+  spool_damping_Nm_s_per_rad: 300.0  # A
+  tyre_radius_m: 0.34             # 300/680R18
+brakes:                           # Table 4.1 (lmp2drake.brakes)
+  max_front_torque_Nm: 850.0      # Table 4.1, per wheel
+  max_rear_torque_Nm: 500.0       # Table 4.1, per wheel
+  front_balance: 0.7              # Table 4.1
+  spin_scale_radps: 1.0           # A: smooth sign at standstill
