@@ -50,14 +50,19 @@ class DamperCurve:
         if 0.0 not in v or f[v.index(0.0)] != 0.0:
             raise InputError(f"{source}: damper: expected a point at 0 mm/s with 0 N")
         slopes = [(f[i + 1] - f[i]) / (v[i + 1] - v[i]) for i in range(len(v) - 1)]
-        if any(s < 0 for s in slopes):
-            raise InputError(f"{source}: damper.force_N: expected a non-decreasing curve "
+        if any(s <= 0 for s in slopes):
+            raise InputError(f"{source}: damper.force_N: expected a strictly increasing curve "
                              f"(a damper dissipates), found slopes {slopes}")
 
     def si_table(self, scale: float = 1.0) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """(velocity m/s, force N) with the damper scale applied."""
         return (tuple(v * 1e-3 for v in self.velocity_mm_per_s),
                 tuple(scale * f for f in self.force_N))
+
+    def si_inverse_table(self, scale: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(force N, velocity m/s): the inverse curve, for the damper-in-series-with-mount model."""
+        v, f = self.si_table(scale)
+        return f, v
 
 
 def damper_force(table: tuple[tuple[float, ...], tuple[float, ...]], v_mps: float) -> float:
@@ -100,6 +105,8 @@ class AxleParams:
     damper: DamperCurve = field(default_factory=DamperCurve)
     third_spring_N_per_mm: float = 0.0
     third_damper_Ns_per_mm: float = 0.0
+    # Series compliance of each damper (mounts, rod ends, oil and gas), on the shaft axis.
+    damper_mount_N_per_mm: float = field(default=1000.0, metadata={"min": 10.0})
     arb_Nm_per_deg: float = 0.0
     # How the ARB rate is read: "roll" = Nm per degree of axle roll (reproduces Table 5.9),
     # "blade" = Nm per degree of blade twist through the hardpoint geometry. docs/assumptions.md.

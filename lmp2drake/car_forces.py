@@ -31,18 +31,34 @@ no formula is written twice):
   docs/assumptions.d/integration.md) -- a moment ``-c_rr Fz r_e tanh(omega / 1 rad/s)`` on
   each spin joint (``omega`` = spin-joint rate).
 
+- ``powertrain: PowertrainParams`` -- the engine, sequential gearbox and differential
+  folded in (it saves a Python system, a selector and two multiplexers per derivative
+  evaluation, about 12 us; docs/performance.md): the drive torque is
+  :func:`lmp2drake.powertrain.wheel_drive_torque` split by
+  :func:`~lmp2drake.powertrain.differential_split`; the gear and the shift's drive cut are
+  discrete state updated by :func:`~lmp2drake.powertrain.gearbox_update` every
+  ``shift_update_period_s``. :class:`lmp2drake.powertrain.PowertrainSystem` is the same
+  model as a system of its own.
+
+Dampers are Maxwell elements (see :mod:`lmp2drake.suspension`): continuous state
+``[d_fl, d_fr, d_rl, d_rr, d3_front, d3_rear]``, the corner damper strokes (m, shaft axis)
+and the third-damper strokes (m, heave coordinate). The steering servo cancels the tyre
+torque about the steer axis and holds the commanded angle with a PD law (an ideal steering
+actuator; the aligning moment is still logged through ``wheel_data``).
+
 The tyre kinematics of one corner live in :func:`corner_tyre`, shared with
 :class:`lmp2drake.tyre_system.TyreSystem` (which outputs spatial forces instead).
 
 Inputs:
 - ``plant_state``: the plant state vector ``[q; v]``;
-- ``command``: ``[steer_rad, drive_torque_rl_Nm, drive_torque_rr_Nm, brake_cmd]``
-  (road-wheel steer angle, + = left; rear drive torques from the powertrain; brake command
-  0..1, used when ``brakes`` is given).
+- ``command``: without a powertrain ``[steer_rad, drive_torque_rl_Nm, drive_torque_rr_Nm,
+  brake_cmd]``; with one, the driver's ``[steer_rad, throttle 0..1, gear_request, brake_cmd]``
+  (road-wheel steer angle, + = left; brake command 0..1, used when ``brakes`` is given).
 
 Outputs:
 - ``generalized_force``: ``nv`` vector for the plant's applied-generalized-force input;
-- ``wheel_data``: per corner ``[fz, alpha, kappa, fx, fy]`` (N, rad, -, N, N), 20 values.
+- ``wheel_data``: per corner ``[fz, alpha, kappa, fx, fy]`` (N, rad, -, N, N), 20 values;
+- with a powertrain, ``engine_rpm`` (1) and ``gear`` (1).
 """
 from __future__ import annotations
 
@@ -56,6 +72,8 @@ from .aero import AeroParams, aero_wrench, relative_air_velocity
 from .brakes import BrakeParams, brake_torques
 from .car import damper_force
 from .plant import CarModel
+from .powertrain import (PowertrainParams, differential_split, engine_rpm, gearbox_update,
+                         wheel_drive_torque)
 
 WHEEL_DATA_FIELDS = ("fz_N", "alpha_rad", "kappa", "fx_N", "fy_N")
 # A (docs/assumptions.d/integration.md): rolling-resistance coefficient of a racing slick.
@@ -67,12 +85,13 @@ ROLLING_SPIN_SCALE_RADPS = 1.0  # A: tanh regularisation of the rolling moment's
 class SteeringServo:
     """PD servo that holds the steer joints at the commanded road-wheel angle.
 
-    Gains give a ~12 Hz, well-damped mode with the wheel's diametral inertia; the tyre
-    aligning moment deflects it by under 0.1 deg at 100 Nm.
+    The tyre torque about the steer axis is cancelled (feed-forward), so the gains only set
+    the servo's own response: about 32 Hz, damping ratio 0.75, with the wheel's diametral
+    inertia (0.5 kg m^2).
     """
 
-    kp_Nm_per_rad: float = 6.0e4
-    kd_Nms_per_rad: float = 3.0e2
+    kp_Nm_per_rad: float = 2.0e4
+    kd_Nms_per_rad: float = 1.5e2
 
 
 class LinearVerticalTyre:
@@ -256,43 +275,56 @@ class CarForces(LeafSystem):
     """All non-gravity forces on the car, as generalised forces. See the module docstring."""
 
     def __init__(self, model: CarModel, road, tyres, *, aero: AeroParams | None = None,
-                 brakes: BrakeParams | None = None, wind_speed_mps: float = 0.0,
-                 wind_from_deg: float = 0.0,
+                 brakes: BrakeParams | None = None, powertrain: PowertrainParams | None = None,
+                 wind_speed_mps: float = 0.0, wind_from_deg: float = 0.0,
                  rolling_resistance: float | None = None,
                  steering: SteeringServo | None = None, min_speed_mps: float = 1.0):
         super().__init__()
         self.set_name("car_forces")
-        if aero is not None:
-            aero.validate("CarForces.aero")
-        if brakes is not None:
-            brakes.validate("CarForces.brakes")
+        for name, p in (("aero", aero), ("brakes", brakes), ("powertrain", powertrain)):
+            if p is not None:
+                p.validate(f"CarForces.{name}")
         self._model = model
         self._road = road
         self._tyres = tyres
         self._aero = aero
         self._brakes = brakes
+        self._pt = powertrain
         self._wind = (float(wind_speed_mps), float(wind_from_deg))
         if rolling_resistance is None:  # a tyre property; LinearVerticalTyre has none
             rolling_resistance = getattr(tyres, "rolling_resistance_coeff", 0.0)
         self._crr = float(rolling_resistance)
-        self._steer = steering or SteeringServo()
+        steer = steering or SteeringServo()
+        self._kp, self._kd = steer.kp_Nm_per_rad, steer.kd_Nms_per_rad
         self._vmin = min_speed_mps
         nx = model.nq + model.nv
         self._nq, self._nv = model.nq, model.nv
         self._state_port = self.DeclareVectorInputPort("plant_state", nx)
         self._command_port = self.DeclareVectorInputPort("command", 4)
+        self._damper_index = self.DeclareContinuousState(6)
+        if powertrain is not None:
+            self._gear_index = self.DeclareDiscreteState([float(powertrain.initial_gear), -1.0])
+            self.DeclarePeriodicDiscreteUpdateEvent(powertrain.shift_update_period_s, 0.0,
+                                                    self._UpdateGear)
         self._force_port = self.DeclareVectorOutputPort(
             "generalized_force", model.nv, self._CalcGeneralizedForce,
-            prerequisites_of_calc={self.all_input_ports_ticket()})
+            prerequisites_of_calc={self.all_sources_ticket()})
         self._wheel_port = self.DeclareVectorOutputPort(
             "wheel_data", 20, self._CalcWheelData,
-            prerequisites_of_calc={self.all_input_ports_ticket()})
+            prerequisites_of_calc={self.all_sources_ticket()})
+        if powertrain is not None:
+            self._rpm_port = self.DeclareVectorOutputPort(
+                "engine_rpm", 1, self._CalcRpm, prerequisites_of_calc={self.all_sources_ticket()})
+            self._gear_port = self.DeclareVectorOutputPort(
+                "gear", 1, self._CalcGear, prerequisites_of_calc={self.xd_ticket()})
         s = model.setup
         self._corners = flatten_corners(model)
+        self._dampers = [(c.damper_ratio, c.damper_mount_N_per_m, c.damper_inverse)
+                         for c in s.corners]
         self._axles = []
         for axle, (iL, iR) in ((s.front, (0, 1)), (s.rear, (2, 3))):
             self._axles.append((iL, iR, axle.axis_a_z, axle.third_rate_N_per_m,
-                                axle.third_damping_Ns_per_m))
+                                axle.third_damping_Ns_per_m, axle.third_mount_N_per_m))
         self._c0v = model.chassis_v0 - model.nq
 
     # -- ports --------------------------------------------------------------------------
@@ -308,9 +340,41 @@ class CarForces(LeafSystem):
     def wheel_data_output_port(self):
         return self._wheel_port
 
+    def get_engine_rpm_output_port(self):
+        return self._rpm_port
+
+    def get_gear_output_port(self):
+        return self._gear_port
+
     @property
     def corners(self):
         return self._corners
+
+    # -- state ---------------------------------------------------------------------------
+    def SetGear(self, context, gear: int) -> None:
+        """Put the gearbox in ``gear`` with no shift in progress."""
+        from .errors import InputError
+
+        if not 1 <= gear <= self._pt.n_gears:
+            raise InputError(f"CarForces: gear: expected 1..{self._pt.n_gears}, found {gear}")
+        context.SetDiscreteState(self._gear_index, [float(gear), -1.0])
+
+    def powertrain_state(self, context) -> tuple[int, bool]:
+        """(gear, drive cut by a shift in progress) in ``context``."""
+        gear, shift_end = context.get_discrete_state(self._gear_index).get_value().tolist()
+        return int(gear), context.get_time() < shift_end
+
+    def damper_state(self, context) -> list[float]:
+        return context.get_continuous_state_vector().CopyToVector().tolist()
+
+    def set_damper_state_at_rest(self, context, x) -> None:
+        """Damper strokes that put no force through the mounts at plant state ``x``."""
+        d = [0.0] * 6
+        for i, (ratio, _, _) in enumerate(self._dampers):
+            d[i] = ratio * x[self._corners[i][2]]
+        for k, (iL, iR, a_z, _, _, _) in enumerate(self._axles):
+            d[4 + k] = 0.5 * a_z * (x[self._corners[iL][2]] + x[self._corners[iR][2]])
+        context.SetContinuousState(d)
 
     # -- physics -------------------------------------------------------------------------
     def aero_generalized(self, K):
@@ -343,12 +407,24 @@ class CarForces(LeafSystem):
         MZ += lx * FY - ly * FX
         return (MX, MY, MZ, FX, FY, FZ), (math.hypot(Fx, Fy), -Fz, pitch_deg, ux, uy)
 
-    def compute(self, x: list[float], cmd: list[float], parts: dict | None = None):
+    def drive_torques(self, cmd, v, gear: int, cut: bool) -> tuple[float, float, float]:
+        """(T_rl, T_rr, engine rpm) from the driver command and the rear spin rates."""
+        p = self._pt
+        w_rl, w_rr = v[self._corners[2][6]], v[self._corners[3][6]]
+        w = 0.5 * (w_rl + w_rr)
+        total = wheel_drive_torque(p, cmd[1], w, gear, cut)
+        t_rl, t_rr = differential_split(p, total, w_rl, w_rr)
+        return t_rl, t_rr, engine_rpm(p, w, gear)
+
+    def compute(self, x: list[float], cmd: list[float], parts: dict | None = None, *,
+                dampers: list[float] | None = None, gear_state: tuple[int, bool] | None = None):
         """Generalised forces (list of nv floats) and wheel data for state ``x``, command ``cmd``.
 
-        With ``parts`` (a dict), the spin-joint torques ``drive``, ``brake`` and ``rolling``
-        (4 each, N m) and the aero generalised 6-vector ``aero`` are stored in it (for energy
-        bookkeeping; the rest of ``tau`` is tyres, dampers, third elements and steering).
+        ``dampers``: the 6 damper strokes (continuous state); None means the dampers carry no
+        force (a static evaluation, as on the K&C rig). ``gear_state``: (gear, drive cut);
+        None means the powertrain's initial gear, no shift. With ``parts`` (a dict), the
+        spin-joint torques ``drive``, ``brake`` and ``rolling`` (4 each, N m), the aero
+        generalised 6-vector ``aero`` and the damper forces ``damper`` (6, N) are stored in it.
         """
         nq = self._nq
         c0 = self._c0v
@@ -358,19 +434,27 @@ class CarForces(LeafSystem):
         tau = [0.0] * self._nv
         wheel = [0.0] * 20
         steer_cmd = cmd[0]
-        drive = (0.0, 0.0, cmd[1], cmd[2])
+        if self._pt is not None:
+            gear, cut = gear_state if gear_state is not None else (self._pt.initial_gear, False)
+            t_rl, t_rr, _ = self.drive_torques(cmd, v, gear, cut)
+            drive = (0.0, 0.0, t_rl, t_rr)
+        else:
+            drive = (0.0, 0.0, cmd[1], cmd[2])
         tyres = self._tyres
         road = self._road
         vmin = self._vmin
         crr = self._crr
+        kp, kd = self._kp, self._kd
         brk = (brake_torques(self._brakes, cmd[3], [v[c[6]] for c in self._corners])
                if self._brakes is not None else None)
         roll = [0.0] * 4
+        fdamp = [0.0] * 6
         for i, corner in enumerate(self._corners):
             iv, sv, ispin = corner[3], corner[5], corner[6]
             (fz, alpha, kappa, fx, fy, mz, Fx, Fy, Fz, mx, my, mzz, ox, oy, oz, rx, ry, rz,
              ax_w, ay_w, az_w, sx, sy, sz, delta, q, qd, re) = corner_tyre(
                 i, corner, K, x, v, road, tyres, vmin)
+            steer_tyre = 0.0
             if fz > 0.0:
                 # Chassis: moment about Bo = r x F + (moment about the wheel centre).
                 tau[c0] += ry * Fz - rz * Fy + mx
@@ -381,32 +465,41 @@ class CarForces(LeafSystem):
                 tau[c0 + 5] += Fz
                 tau[iv] += Fx * ax_w + Fy * ay_w + Fz * az_w
                 if sv >= 0:
-                    tau[sv] += mx * r02 + my * r12 + mzz * r22
+                    steer_tyre = mx * r02 + my * r12 + mzz * r22
+                    tau[sv] += steer_tyre
                 tau[ispin] += mx * sx + my * sy + mzz * sz
                 if crr:
                     roll[i] = -crr * fz * re * math.tanh(v[ispin] / ROLLING_SPIN_SCALE_RADPS)
                     tau[ispin] += roll[i]
-            dratio = corner[7]
-            tau[iv] -= dratio * damper_force(corner[8], dratio * qd)
+            # Corner damper through its mount: F = k_m (x_shaft - d).
+            if dampers is not None:
+                ratio, km, inv = self._dampers[i]
+                if inv is not None:
+                    f = km * (ratio * q - dampers[i])
+                    fdamp[i] = f
+                    tau[iv] -= ratio * f
             tau[ispin] += drive[i]
             if brk is not None:
                 tau[ispin] += brk[i]
-            if sv >= 0:
-                tau[sv] += self._steer.kp_Nm_per_rad * (steer_cmd - delta) - self._steer.kd_Nms_per_rad * v[sv]
+            if sv >= 0:  # ideal steering actuator: cancel the tyre torque, PD on the angle
+                tau[sv] += kp * (steer_cmd - delta) - kd * v[sv] - steer_tyre
             j = 5 * i
             wheel[j] = fz; wheel[j + 1] = alpha; wheel[j + 2] = kappa; wheel[j + 3] = fx
             wheel[j + 4] = fy
         corners = self._corners
-        for iL, iR, a_z, k3, c3 in self._axles:
+        for k, (iL, iR, a_z, k3, c3, km3) in enumerate(self._axles):
             if k3 == 0.0 and c3 == 0.0:
                 continue
-            qL, qR = x[corners[iL][2]], x[corners[iR][2]]
-            vL, vR = v[corners[iL][3]], v[corners[iR][3]]
-            hgt = 0.5 * a_z * (qL + qR)
-            hdot = 0.5 * a_z * (vL + vR)
-            f = -0.5 * a_z * (k3 * hgt + c3 * hdot)
-            tau[corners[iL][3]] += f
-            tau[corners[iR][3]] += f
+            jL, jR = corners[iL][3], corners[iR][3]
+            hgt = 0.5 * a_z * (x[corners[iL][2]] + x[corners[iR][2]])
+            f = k3 * hgt
+            if c3 > 0.0 and dampers is not None:
+                fd = km3 * (hgt - dampers[4 + k])
+                fdamp[4 + k] = fd
+                f += fd
+            f *= -0.5 * a_z
+            tau[jL] += f
+            tau[jR] += f
         aero_g = None
         if self._aero is not None:
             aero_g, _ = self.aero_generalized(K)
@@ -417,16 +510,63 @@ class CarForces(LeafSystem):
             parts["brake"] = list(brk) if brk is not None else [0.0] * 4
             parts["rolling"] = roll
             parts["aero"] = list(aero_g) if aero_g is not None else [0.0] * 6
+            parts["damper"] = fdamp
         return tau, wheel
 
-    def _CalcGeneralizedForce(self, context, output):
+    def damper_rates(self, x: list[float], dampers: list[float]) -> list[float]:
+        """d/dt of the damper strokes: the inverse damper curve at the mount force."""
+        nq = self._nq
+        out = [0.0] * 6
+        corners = self._corners
+        for i, (ratio, km, inv) in enumerate(self._dampers):
+            if inv is None:  # no damper: the stroke follows the shaft, no force
+                out[i] = ratio * x[nq + corners[i][3]]
+            else:
+                out[i] = damper_force(inv, km * (ratio * x[corners[i][2]] - dampers[i]))
+        for k, (iL, iR, a_z, k3, c3, km3) in enumerate(self._axles):
+            if c3 > 0.0:
+                hgt = 0.5 * a_z * (x[corners[iL][2]] + x[corners[iR][2]])
+                out[4 + k] = km3 * (hgt - dampers[4 + k]) / c3
+            else:
+                out[4 + k] = 0.5 * a_z * (x[nq + corners[iL][3]] + x[nq + corners[iR][3]])
+        return out
+
+    def _context_compute(self, context):
         x = self._state_port.Eval(context).tolist()
         cmd = self._command_port.Eval(context).tolist()
-        tau, _ = self.compute(x, cmd)
+        d = context.get_continuous_state_vector().CopyToVector().tolist()
+        gs = self.powertrain_state(context) if self._pt is not None else None
+        return self.compute(x, cmd, dampers=d, gear_state=gs)
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        x = self._state_port.Eval(context).tolist()
+        d = context.get_continuous_state_vector().CopyToVector().tolist()
+        derivatives.get_mutable_vector().SetFromVector(self.damper_rates(x, d))
+
+    def _UpdateGear(self, context, discrete_state):
+        from pydrake.systems.framework import EventStatus
+
+        gear, shift_end = context.get_discrete_state(self._gear_index).get_value().tolist()
+        request = self._command_port.Eval(context)[2]
+        new = gearbox_update(self._pt, int(gear), shift_end, request, context.get_time())
+        if new is None:
+            return EventStatus.DidNothing()
+        discrete_state.get_mutable_vector(self._gear_index).SetFromVector([float(new[0]), new[1]])
+        return EventStatus.Succeeded()
+
+    def _CalcGeneralizedForce(self, context, output):
+        tau, _ = self._context_compute(context)
         output.set_value(tau)
 
     def _CalcWheelData(self, context, output):
+        _, wheel = self._context_compute(context)
+        output.set_value(wheel)
+
+    def _CalcRpm(self, context, output):
         x = self._state_port.Eval(context).tolist()
         cmd = self._command_port.Eval(context).tolist()
-        _, wheel = self.compute(x, cmd)
-        output.set_value(wheel)
+        gear, cut = self.powertrain_state(context)
+        output.SetAtIndex(0, self.drive_torques(cmd, x[self._nq:], gear, cut)[2])
+
+    def _CalcGear(self, context, output):
+        output.SetAtIndex(0, context.get_discrete_state(self._gear_index).get_value()[0])

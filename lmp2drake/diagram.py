@@ -6,21 +6,12 @@ command source (constant, or a driver system supplied by the caller), and return
 ride height.
 
 Without a powertrain the command (4) is CarForces' own:
-``[steer_rad, drive_torque_rl_Nm, drive_torque_rr_Nm, brake_cmd]``.
-
-With ``powertrain=PowertrainParams(...)`` the command becomes the DRIVER command
-``[steer_rad, throttle 0..1, gear_request, brake_cmd]`` (``CarDiagram.command_input`` is the
-port a caller's driver connects to when ``connect_command=False``), wired as::
-
-    command --Demultiplexer(4)--+-- steer ------------------------------+
-                                +-- throttle ------> PowertrainSystem --+-(T_rl, T_rr)
-                                +-- gear_request --> (discrete gear)    |
-                                +-- brake ------------------------------+--Multiplexer([1,2,1])
-    plant state --MatrixGain (selects the rl, rr spin rates)--> rear_wheel_speeds   |
-                                                                       CarForces.command
-
-Only PowertrainSystem is Python; the selector, Demultiplexer and Multiplexer are C++
-primitives, and no abstract value crosses a port.
+``[steer_rad, drive_torque_rl_Nm, drive_torque_rr_Nm, brake_cmd]``. With
+``powertrain=PowertrainParams(...)`` the powertrain is folded into :class:`CarForces` and the
+command becomes the DRIVER command ``[steer_rad, throttle 0..1, gear_request, brake_cmd]``
+(``CarDiagram.command_input`` is the port a caller's driver connects to when
+``connect_command=False``; ``CarDiagram.powertrain`` is the CarForces system, with
+``SetGear`` and the ``engine_rpm`` / ``gear`` outputs).
 
 Reflected engine inertia (``powertrain.reflected_inertia_kg_m2``) is NOT added to the rear
 spin inertia: it depends on the gear (0.12 kg m^2 x (3.5/ratio)^2 = 12.7 kg m^2 in 1st,
@@ -37,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer
+from pydrake.systems.primitives import ConstantVectorSource
 
 from .car import CarParams
 from .car_forces import CarForces, SteeringServo
@@ -64,7 +55,7 @@ def make_car_diagram(car: CarParams, *, road, tyres, command=None, aero=None, br
                      rolling_resistance: float | None = None,
                      steering: SteeringServo | None = None, builder: DiagramBuilder | None = None,
                      connect_command: bool = True) -> CarDiagram:
-    """Plant + SceneGraph + CarForces (+ PowertrainSystem). ``command`` is a constant 4-vector.
+    """Plant + SceneGraph + CarForces. ``command`` is a constant 4-vector.
 
     ``aero`` (:class:`~lmp2drake.aero.AeroParams`), ``brakes``
     (:class:`~lmp2drake.brakes.BrakeParams`), wind and ``rolling_resistance`` go to
@@ -76,37 +67,15 @@ def make_car_diagram(car: CarParams, *, road, tyres, command=None, aero=None, br
     model = add_car(builder, car, setup, tyre_radius_m=tyres.radius_m,
                     tyre_width_m=getattr(tyres, "width_m", 0.3))
     forces = builder.AddSystem(CarForces(
-        model, road, tyres, aero=aero, brakes=brakes, wind_speed_mps=wind_speed_mps,
-        wind_from_deg=wind_from_deg, rolling_resistance=rolling_resistance, steering=steering))
+        model, road, tyres, aero=aero, brakes=brakes, powertrain=powertrain,
+        wind_speed_mps=wind_speed_mps, wind_from_deg=wind_from_deg,
+        rolling_resistance=rolling_resistance, steering=steering))
     plant = model.plant
     builder.Connect(plant.get_state_output_port(), forces.plant_state_input_port())
     builder.Connect(forces.generalized_force_output_port(),
                     plant.get_applied_generalized_force_input_port())
-    pt = None
+    pt = forces if powertrain is not None else None
     command_input = forces.command_input_port()
-    if powertrain is not None:
-        from .powertrain import PowertrainSystem
-
-        pt = builder.AddSystem(PowertrainSystem(powertrain))
-        nx = model.nq + model.nv
-        sel = np.zeros((2, nx))
-        sel[0, model.spin_v[2]] = 1.0
-        sel[1, model.spin_v[3]] = 1.0
-        selector = builder.AddSystem(MatrixGain(sel))
-        selector.set_name("rear_wheel_speed_selector")
-        demux = builder.AddSystem(Demultiplexer(4))
-        demux.set_name("driver_command_demux")
-        mux = builder.AddSystem(Multiplexer([1, 2, 1]))
-        mux.set_name("car_forces_command_mux")
-        builder.Connect(plant.get_state_output_port(), selector.get_input_port())
-        builder.Connect(selector.get_output_port(), pt.get_rear_wheel_speeds_input_port())
-        builder.Connect(demux.get_output_port(1), pt.get_throttle_input_port())
-        builder.Connect(demux.get_output_port(2), pt.get_gear_request_input_port())
-        builder.Connect(demux.get_output_port(0), mux.get_input_port(0))
-        builder.Connect(pt.get_rear_wheel_torques_output_port(), mux.get_input_port(1))
-        builder.Connect(demux.get_output_port(3), mux.get_input_port(2))
-        builder.Connect(mux.get_output_port(), forces.command_input_port())
-        command_input = demux.get_input_port()
     source = None
     if connect_command:
         source = builder.AddSystem(ConstantVectorSource(

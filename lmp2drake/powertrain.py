@@ -64,7 +64,7 @@ class PowertrainParams:
     lsd_preload_Nm: float = 60.0              # A: plated (Salisbury) LSD preload
     lsd_locking_drive: float = field(default=0.40, metadata={"max": 1.0})  # A: fraction of |T|
     lsd_locking_coast: float = field(default=0.30, metadata={"max": 1.0})  # A
-    diff_slip_scale_radps: float = field(default=0.5, metadata={"min": 1e-3})  # A: tanh scale
+    diff_slip_scale_radps: float = field(default=3.0, metadata={"min": 1e-3})  # A: tanh scale
     spool_damping_Nm_s_per_rad: float = 300.0  # A: regularised spool (a true spool is a joint)
     tyre_radius_m: float = field(default=0.34, metadata={"min": 0.05})  # 300/680R18: 680/2 mm
 
@@ -247,6 +247,21 @@ def reflected_inertia_kg_m2(params: PowertrainParams, gear: int) -> float:
     return params.engine_inertia_kg_m2 * overall_ratio(params, gear) ** 2
 
 
+def gearbox_update(params: PowertrainParams, gear: int, shift_end_time_s: float,
+                   request: float, time_s: float) -> tuple[int, float] | None:
+    """The sequential gearbox at one controller tick: the new (gear, shift_end_time_s), or None.
+
+    When the request differs from the gear and no shift is in progress, the box moves ONE
+    gear towards it at ``time_s``; the drive is cut until ``time_s + shift_time_s``.
+    """
+    if time_s < shift_end_time_s or not math.isfinite(request):
+        return None
+    target = min(max(int(round(request)), 1), params.n_gears)
+    if target == int(gear):
+        return None
+    return int(gear) + (1 if target > gear else -1), time_s + params.shift_time_s
+
+
 PowertrainState = namedview("PowertrainState", ["gear", "shift_end_time_s"])
 
 
@@ -316,16 +331,12 @@ class PowertrainSystem(LeafSystem):
 
     def _UpdateGear(self, context: Context, discrete_state: DiscreteValues) -> EventStatus:
         gear, shift_end = context.get_discrete_state(self._state_index).get_value().tolist()
-        t = context.get_time()
         request = self._gear_request_port.Eval(context)[0]
-        if t < shift_end or not math.isfinite(request):
+        new = gearbox_update(self._params, int(gear), shift_end, request, context.get_time())
+        if new is None:
             return EventStatus.DidNothing()
-        target = min(max(int(round(request)), 1), self._params.n_gears)
-        if target == int(gear):
-            return EventStatus.DidNothing()
-        new_gear = gear + (1.0 if target > gear else -1.0)
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(
-            [new_gear, t + self._params.shift_time_s])
+            [float(new[0]), new[1]])
         return EventStatus.Succeeded()
 
     def _axle(self, context: Context) -> tuple[int, bool, float, float]:

@@ -9,13 +9,17 @@
   travel is ``z = a_z q``;
 - the corner spring (k, MR) acts on ``q`` with stiffness ``k MR^2 a_z^2`` and carries the
   static corner load at design ride height (preload);
-- the nonlinear corner damper acts on the shaft velocity ``MR a_z qdot``;
-- the third spring/damper acts on the heave stroke ``MR3 (z_L + z_R) / 2``;
+- the nonlinear corner damper acts on the shaft stroke ``x = MR a_z q`` through its series
+  mount stiffness ``k_m`` (a Maxwell element): the damper stroke ``d`` is a state,
+  ``F = k_m (x - d)`` and ``d' = v(F)``, the inverse of the damper curve. Besides being
+  physical (mounts, rod ends, oil and gas compliance), this keeps a 12 kg wheel on a
+  30 kN s/m low-speed damper from making the equations stiff for an explicit integrator;
+- the third spring/damper acts on the heave stroke ``MR3 (z_L + z_R) / 2`` (its damper
+  through a mount, like the corner dampers);
 - the ARB, a blade of torsional stiffness K, acts on ``z_L - z_R`` with stiffness
   ``K (dtheta/d(z_L - z_R))^2``; in the plant it is a Drake ``LinearBushingRollPitchYaw``.
 
-Plain functions here are shared by the :class:`SuspensionForces` system and the fused car
-force system.
+The forces themselves are evaluated in :class:`lmp2drake.car_forces.CarForces`.
 """
 from __future__ import annotations
 
@@ -41,6 +45,8 @@ class CornerSetup:
     spring_ref_q_m: float          # q at which the spring force is zero
     damper_ratio: float            # shaft velocity per joint velocity (MR a_z)
     damper_table: tuple[tuple[float, ...], tuple[float, ...]]  # (m/s, N), scaled
+    damper_inverse: tuple[tuple[float, ...], tuple[float, ...]] | None  # (N, m/s); None: no damper
+    damper_mount_N_per_m: float    # series mount stiffness on the shaft
     static_load_N: float           # vertical tyre load at rest, no aero
     camber_poly: tuple[float, ...]  # camber (rad) = sum c_i z^i, z vertical travel (m), ISO sign
     toe_poly: tuple[float, ...]     # toe (rad, + = toe-in) = sum c_i z^i
@@ -59,6 +65,7 @@ class AxleSetup:
     arb_blade_rad_per_m: float      # blade twist per metre of (z_L - z_R)
     third_rate_N_per_m: float       # k3 MR3^2 on the heave stroke (z_L + z_R)/2 ... per axle
     third_damping_Ns_per_m: float   # c3 MR3^2, same coordinate
+    third_mount_N_per_m: float      # the third damper's mount stiffness on the heave coordinate
     arb_rate_N_per_m: float         # on (z_L - z_R)
     roll_centre_height_m: float
     anti_fraction: float            # anti-dive (front) / anti-squat (rear), 0..1
@@ -82,25 +89,6 @@ def poly_eval(coeffs: tuple[float, ...], x: float) -> float:
     for c in reversed(coeffs):
         acc = acc * x + c
     return acc
-
-
-def corner_damper_force_q(corner: CornerSetup, qdot: float) -> float:
-    """Generalised force (N) on the travel joint from the corner damper."""
-    return -corner.damper_ratio * damper_force(corner.damper_table, corner.damper_ratio * qdot)
-
-
-def third_element_forces_q(axle: AxleSetup, qL: float, qR: float, qdotL: float,
-                           qdotR: float) -> float:
-    """Generalised force (N) on each travel joint of the axle from the third spring/damper.
-
-    The third element sees the heave travel h = (z_L + z_R)/2 with z = a_z q; its energy is
-    1/2 k3' h^2 and its dissipation c3' hdot^2, with k3' = k3 MR3^2 (N/m on h). The
-    force on each joint is dh/dq_i = a_z/2 times the element force; it is the same on both.
-    """
-    a = axle.axis_a_z
-    h = 0.5 * a * (qL + qR)
-    hdot = 0.5 * a * (qdotL + qdotR)
-    return -0.5 * a * (axle.third_rate_N_per_m * h + axle.third_damping_Ns_per_m * hdot)
 
 
 @dataclass(frozen=True)
@@ -147,6 +135,7 @@ def suspension_setup(car: CarParams, front: AxleGeometry, rear: AxleGeometry) ->
         sprung_load = load - ap.wheel_mass_kg * GRAVITY
         q_ref = -sprung_load * a_z / k_q
         table = ap.damper.si_table(ap.damper_scale)
+        inverse = ap.damper.si_inverse_table(ap.damper_scale) if ap.damper_scale > 0 else None
         for side in (+1, -1):
             name = ("f" if axle_name == "front" else "r") + ("l" if side > 0 else "r")
             wc = (geo.wheel_centre_V[0], side * geo.wheel_centre_V[1], geo.wheel_centre_V[2])
@@ -154,7 +143,8 @@ def suspension_setup(car: CarParams, front: AxleGeometry, rear: AxleGeometry) ->
             corners.append(CornerSetup(
                 name=name, axle=axle_name, side=side, wheel_centre_V=wc, travel_axis_V=axis,
                 spring_rate_q_N_per_m=k_q, spring_ref_q_m=q_ref, damper_ratio=mr * a_z,
-                damper_table=table, static_load_N=load,
+                damper_table=table, damper_inverse=inverse,
+                damper_mount_N_per_m=ap.damper_mount_N_per_mm * 1e3, static_load_N=load,
                 camber_poly=tuple(c + (math.radians(ap.static_camber_deg) if i == 0 else 0.0)
                                   for i, c in enumerate(geo.camber_poly)),
                 toe_poly=tuple(c + (math.radians(ap.static_toe_deg) if i == 0 else 0.0)
@@ -169,6 +159,7 @@ def suspension_setup(car: CarParams, front: AxleGeometry, rear: AxleGeometry) ->
             motion_ratio_arb_link=geo.motion_ratio_arb_link, arb_blade_rad_per_m=blade,
             third_rate_N_per_m=ap.third_spring_N_per_mm * 1e3 * mr3 * mr3,
             third_damping_Ns_per_m=ap.third_damper_Ns_per_mm * 1e3 * mr3 * mr3,
+            third_mount_N_per_m=ap.damper_mount_N_per_mm * 1e3 * mr3 * mr3,
             arb_rate_N_per_m=arb_K * blade * blade,
             roll_centre_height_m=geo.roll_centre_height_m, anti_fraction=geo.anti_fraction,
             axis_a_z=a_z,

@@ -53,7 +53,8 @@ def snapshot(cd, ctx, pc):
     fc = cd.forces.GetMyContextFromRoot(ctx)
     cmd = cd.forces.command_input_port().Eval(fc).tolist()
     parts = {}
-    tau, wheel = cd.forces.compute(x, cmd, parts)
+    gs = cd.forces.powertrain_state(fc) if cd.powertrain is not None else None
+    tau, wheel = cd.forces.compute(x, cmd, parts, dampers=cd.forces.damper_state(fc), gear_state=gs)
     R = cd.plant.GetFreeBodyPose(pc, m.chassis).rotation().matrix()
     pitch_deg = -math.degrees(math.asin(-R[2, 0]))
     # Loaded radius = wheel-centre height above the flat road (independent of CarForces).
@@ -79,7 +80,8 @@ def test_top_speed_drive_force_equals_drag_plus_rolling(car, tyres):
     aero_x = drag * math.cos(a) - downforce * math.sin(a)   # body-axis forces, car pitched by a
     aero_z = downforce * math.cos(a) + drag * math.sin(a)
     # Hand: drive force at the contacts = sum T / r_loaded; rolling = c Fz r_e / r_loaded.
-    drive_force = (s["cmd"][1] / s["rl"][2] + s["cmd"][2] / s["rl"][3])
+    drive = s["parts"]["drive"]  # rear wheel torques from the folded-in powertrain
+    drive_force = drive[2] / s["rl"][2] + drive[3] / s["rl"][3]
     rolling = sum(CRR * fz[i] * re[i] / s["rl"][i] for i in range(4))
     resist = aero_x + rolling + m * accel
     print(f"top speed {s['v'] * 3.6:.2f} km/h, pitch {s['pitch_deg']:.3f} deg, drive "

@@ -203,10 +203,16 @@ def test_spatial_route_equals_car_forces_jacobian_transpose(rig, vy, yaw_rate, r
     # servo torque), no drive/brake/rolling/aero: only the tyres and the third elements remain.
     tau_cf, _ = cf.compute(x.tolist(), [0.05, 0.0, 0.0, 0.0])
     tau_cf = np.array(tau_cf)
-    for iL, iR, a_z, k3, c3 in cf._axles:
+    for iL, iR, a_z, k3, *_ in cf._axles:
         qL, qR = x[m.travel_q[iL]], x[m.travel_q[iR]]
         f3 = -0.5 * a_z * k3 * 0.5 * a_z * (qL + qR)
         tau_cf[m.travel_v[iL] - m.nq] -= f3
         tau_cf[m.travel_v[iR] - m.nq] -= f3
     scale = np.abs(tau_drake).max()
-    np.testing.assert_allclose(tau_cf, tau_drake, atol=1e-9 * scale)
+    # The steering servo is an ideal actuator: at the commanded angle with zero rate it
+    # cancels the tyre torque about the steer axis exactly, so those coordinates are 0.
+    steer = [i - m.nq for i in m.steer_v]
+    np.testing.assert_allclose(tau_cf[steer], 0.0, atol=1e-9 * scale)
+    assert np.abs(tau_drake[steer]).max() > 1.0  # the tyres do load the steering
+    keep = [i for i in range(m.nv) if i not in steer]
+    np.testing.assert_allclose(tau_cf[keep], tau_drake[keep], atol=1e-9 * scale)

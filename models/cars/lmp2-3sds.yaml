@@ -21,6 +21,7 @@ front:
     force_N: [-3000, -2600, -2350, -2000, -1400, -850, 0, 700, 1150, 1600, 1900, 2150, 2700]
   third_spring_N_per_mm: 145.0    # section 5.3
   third_damper_Ns_per_mm: 10.0    # section 5.3
+  damper_mount_N_per_mm: 1000.0    # A: damper series compliance (mounts, oil, gas)
   arb_Nm_per_deg: 60.0            # section 5.3 (original design value)
   arb_rate_basis: roll              # A: Nm per deg of axle roll (reproduces Table 5.9)
   static_camber_deg: -2.0         # A: typical LMP2 front static camber
@@ -37,6 +38,7 @@ rear:
     force_N: [-3000, -2700, -2450, -2100, -1500, -900, 0, 750, 1250, 1750, 2050, 2300, 2900]
   third_spring_N_per_mm: 115.0    # section 5.3
   third_damper_Ns_per_mm: 10.0    # section 5.3
+  damper_mount_N_per_mm: 1000.0    # A: damper series compliance (mounts, oil, gas)
   arb_Nm_per_deg: 60.0            # section 5.3
   arb_rate_basis: roll              # A: Nm per deg of axle roll (reproduces Table 5.9)
   static_camber_deg: -1.5         # A: typical LMP2 rear static camber
@@ -71,7 +73,7 @@ powertrain:                       # lmp2drake.powertrain
   lsd_preload_Nm: 60.0            # A
   lsd_locking_drive: 0.4          # A
   lsd_locking_coast: 0.3          # A
-  diff_slip_scale_radps: 0.5      # A
+  diff_slip_scale_radps: 3.0      # A: LSD clutch regularisation (integration.md)
   spool_damping_Nm_s_per_rad: 300.0  # A
   tyre_radius_m: 0.34             # 300/680R18
 brakes:                           # Table 4.1 (lmp2drake.brakes)

@@ -1,0 +1,87 @@
+"""``lmp2drake simulate``: a lap of a track, with its log, recording, plots and summary."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from . import add_json_flag, add_set_flag, emit
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("simulate", help="simulate the car around a track")
+    add_simulate_arguments(p)
+    add_json_flag(p)
+    p.set_defaults(handler=_simulate)
+
+
+def add_simulate_arguments(p) -> None:
+    p.add_argument("--car", default="lmp2-3sds", help="bundled car name or parameter file")
+    p.add_argument("--track", default="zwartkops", help="bundled track name or track CSV")
+    p.add_argument("--duration-s", type=float, default=62.0)
+    p.add_argument("--driver", default="validation", choices=("validation", "doe"))
+    p.add_argument("--road", default="smooth", help="smooth | flat | iri:<m/km>")
+    p.add_argument("--no-elevation", action="store_true", help="drop the track's elevation")
+    p.add_argument("--seed", type=int, default=0)
+    add_set_flag(p)
+    p.add_argument("--no-recording", action="store_true", help="skip the Meshcat recording")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--out", required=True, help="output folder")
+
+
+def run_lap(args, *, quiet: bool = False) -> dict:
+    """Run one lap from parsed arguments and write everything into ``args.out``."""
+    from tqdm import tqdm
+
+    from ..car import load_car
+    from ..metrics import lap_summary
+    from ..simlog import write_log
+    from ..simulate import simulate
+    from ..track import load_track
+
+    car = load_car(args.car, args.overrides)
+    track = load_track(args.track)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    meshcat = None
+    if not args.no_recording:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+    bar = tqdm(total=round(args.duration_s, 2), unit="sim s", disable=quiet or not sys.stderr.isatty(),
+               bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]")
+    last = [0.0]
+
+    def progress(t):
+        bar.update(t - last[0])
+        last[0] = t
+
+    result = simulate(car=car, track=track, duration_s=args.duration_s, driver=args.driver,
+                      road=args.road, seed=args.seed, meshcat=meshcat,
+                      elevation=not args.no_elevation, progress=progress)
+    bar.close()
+    write_log(result.log, out)
+    summary = {"status": result.status,
+               "failure": None if result.failure is None else vars(result.failure)}
+    summary.update(lap_summary(result.log))
+    summary.update({"wall_s": result.wall_s, "realtime_factor": result.realtime_factor,
+                    "car": car.name, "track": args.track, "driver": args.driver,
+                    "road": args.road, "elevation": not args.no_elevation, "seed": args.seed})
+    if meshcat is not None:
+        from ..recording import save_recording
+
+        save_recording(meshcat, result.meta["visualizer"], out / "recording.html")
+    if not args.no_plots and len(result.log):
+        from ..plots import plot_gg, plot_lap, plot_pitch_roll
+
+        plot_lap(result.log, out)
+        plot_gg(result.log, out / "gg.png")
+        plot_pitch_roll(result.log, out)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _simulate(args) -> int:
+    summary = run_lap(args)
+    emit(summary, args.json)
+    return 0

@@ -1,0 +1,283 @@
+"""QSS speed profile and g-g-V envelope (issue 6): each check against an independent solution.
+
+Tracks here are synthetic (a circle, a figure-eight, a stadium) built from a curvature array,
+so the expected speeds follow from the geometry by hand.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad, solve_ivp
+from scipy.optimize import brentq
+
+from lmp2drake.aero import AeroParams, aero_loads
+from lmp2drake.brakes import BrakeParams, full_command_torques
+from lmp2drake.car import load_car
+from lmp2drake.car_forces import ROLLING_RESISTANCE_COEFF
+from lmp2drake.errors import InputError
+from lmp2drake.geometry import car_geometry
+from lmp2drake.powertrain import PowertrainParams, engine_torque, overall_ratio, kinematic_engine_rpm
+from lmp2drake.speed_profile import (DOE, VALIDATION, DriverLimits, GGVEnvelope, apex_speeds,
+                                     profile_lap_time, speed_profile)
+from lmp2drake.suspension import GRAVITY
+from lmp2drake.tir import load_tyre
+from lmp2drake.track import Track
+from lmp2drake.tyres import effective_rolling_radius, pac89_fx_factors, pac89_fy_factors
+
+FULL = DriverLimits()
+STATIC_PITCH_DEG = 0.1464   # lmp2drake.diagram.static_pose of the 3 SDS car, rounded
+
+
+def track_from_curvature(kappa, grade=None, ds=1.0, name="synthetic") -> Track:
+    """A track with the given curvature (1/m, + left) and grade samples every ``ds`` m."""
+    kappa = np.asarray(kappa, float)
+    n = len(kappa)
+    grade = np.zeros(n) if grade is None else np.asarray(grade, float)
+    heading = np.concatenate([[0.0], np.cumsum(kappa[:-1] * ds)])
+    x = np.concatenate([[0.0], np.cumsum(np.cos(heading[:-1]) * ds)])
+    y = np.concatenate([[0.0], np.cumsum(np.sin(heading[:-1]) * ds)])
+    z = np.concatenate([[0.0], np.cumsum(grade[:-1] * ds)])
+    w = np.full(n, 6.0)
+    return Track(s=np.arange(n) * ds, x=x, y=y, z=z, heading=heading, curvature=kappa,
+                 grade=grade, width_left=w, width_right=w, length=n * ds, name=name)
+
+
+@pytest.fixture(scope="module")
+def car():
+    return load_car("lmp2-3sds")
+
+
+@pytest.fixture(scope="module")
+def tyre(car):
+    return load_tyre(car.tyre.property_file)
+
+
+@pytest.fixture(scope="module")
+def env(car, tyre):
+    return GGVEnvelope.from_car(car, tyre=tyre)
+
+
+# --- the envelope against hand calculations --------------------------------------------------
+def independent_apex_speed(car, tyre, radius_m: float, fraction: float = 1.0) -> float:
+    """Steady circle speed from m_axle v^2/R = sum of the axle's two Pac89 peaks, per axle.
+
+    Loads: static + downforce split by the CoP at the static pitch, +- the lateral transfer
+    m_axle (v^2/R) h / track; the smaller of the two axle speeds is the car's.
+    """
+    setup = car_geometry(car).setup
+    L = setup.wheelbase_m
+    h = car.chassis.cog_height_m
+    fz_f0 = setup.corners[0].static_load_N
+    fz_r0 = setup.corners[2].static_load_N
+    pitch = STATIC_PITCH_DEG
+
+    def dy(fz):
+        return pac89_fy_factors(tyre.a, fz * 1e-3, 0.0)[2] if fz > 0 else 0.0
+
+    speeds = []
+    for fz0, track, is_front in ((fz_f0, setup.front.track_m, True),
+                                 (fz_r0, setup.rear.track_m, False)):
+        m_axle = 2.0 * fz0 / GRAVITY
+
+        def residual(v):
+            _, down, x_cop = aero_loads(AeroParams(), v, 0.0, pitch)
+            share_f = (x_cop + L) / L
+            fz = fz0 + 0.5 * down * (share_f if is_front else 1.0 - share_f)
+            ay = v * v / radius_m
+            d = m_axle * ay * h / track
+            return fraction * (dy(fz + d) + dy(fz - d)) - m_axle * ay
+
+        speeds.append(brentq(residual, 1.0, 80.0, xtol=1e-10))
+    return min(speeds)
+
+
+@pytest.mark.parametrize("radius_m", [20.0, 50.0, 150.0])
+def test_circle_speed_equals_steady_state_solution(car, tyre, env, radius_m):
+    """A constant-radius circle: v^2/R = ay_max(v), solved independently with brentq."""
+    n = int(round(2 * math.pi * radius_m))
+    ds = 2 * math.pi * radius_m / n
+    tr = track_from_curvature(np.full(n, 1.0 / radius_m), ds=ds)
+    env_fixed = GGVEnvelope.from_car(car, tyre=tyre, pitch_deg=STATIC_PITCH_DEG)
+    s, v = speed_profile(tr, env_fixed, FULL)
+    expected = independent_apex_speed(car, tyre, radius_m)
+    np.testing.assert_allclose(v, expected, rtol=1e-3)   # 0.25 m/s envelope grid
+    # and below the lumped bound m v^2/R <= mu_peak (m g + downforce)
+    mu_static = pac89_fy_factors(tyre.a, 2.2, 0.0)[2] / 2200.0
+    assert expected ** 2 / radius_m < mu_static * GRAVITY * 1.3
+
+
+def test_brake_envelope_is_torque_limited_at_low_speed(car, tyre, env):
+    """At 10 m/s the brakes (Table 4.1 torques) limit: a = (2 (T_f + T_r)/r_e + drag + rolling)/m."""
+    v = 10.0
+    front, rear = full_command_torques(BrakeParams())
+    r_e = effective_rolling_radius(tyre, car_geometry(car).setup.corners[2].static_load_N)
+    drag, down, _ = aero_loads(AeroParams(), v, 0.0, float(np.interp(v, env.v, env.pitch_deg)))
+    m = car.total_mass_kg
+    expected = (2 * (front + rear) / r_e + drag + ROLLING_RESISTANCE_COEFF * (m * GRAVITY + down)) / m
+    assert env.ax_brake(v) == pytest.approx(expected, rel=1e-3)
+    # tyre peak is not the limit here (front axle peak / 0.7 balance is higher)
+    assert 2 * pac89_fx_factors(tyre.b, 2.24, math)[2] / 0.7 > 2 * (front + rear) / r_e
+
+
+def test_drive_envelope_is_best_gear_tractive_force(car, tyre, env):
+    """At 55 m/s: full-throttle force in the best legal gear minus drag and rolling, over m."""
+    pt = PowertrainParams()
+    v = 55.0
+    r_e = env.description["rolling_radius_m"]
+    best = 0.0
+    for g in range(1, 7):
+        rpm = kinematic_engine_rpm(pt, v / r_e, g)
+        if 2000 <= rpm <= pt.rev_limit_rpm:
+            best = max(best, engine_torque(pt, rpm, 1.0) * overall_ratio(pt, g)
+                       * pt.drivetrain_efficiency / r_e)
+    drag, down, _ = aero_loads(AeroParams(), v, 0.0, float(np.interp(v, env.v, env.pitch_deg)))
+    m = car.total_mass_kg
+    expected = (best - drag - ROLLING_RESISTANCE_COEFF * (m * GRAVITY + down)) / m
+    assert env.ax_drive(v) == pytest.approx(expected, rel=2e-3)   # 0.25 m/s grid
+    assert 0.0 < env.v_top < 90.0
+
+
+def test_friction_ellipse_in_combined_use(env):
+    """At 20 m/s the brake is torque limited; at e = ay/ay_max = 0.9 the tyre term
+    sqrt(1 - 0.81) D takes over, when smaller."""
+    v = 20.0
+    ay = 0.9 * env.ay_max(v)
+    fb_tyre = env._at(env.f_brake_tyre, v) * math.sqrt(1 - 0.81)
+    fb = min(env._at(env.f_brake_torque, v), fb_tyre)
+    assert env.ax_brake(v, ay) == pytest.approx((fb + env._at(env.f_resist, v)) / env.mass_kg)
+    assert env.ax_drive(v, env.ay_max(v)) < 0.0       # no drive left at the lateral limit
+
+
+def test_ride_attitude_balances_the_aero_load(car, tyre, env):
+    """At 60 m/s the pitch used satisfies p = p_static + (dz_r - dz_f)/L, dz = share of the
+    downforce per wheel / (wheel rate + k3/2 in series with the tyre)."""
+    setup = car_geometry(car).setup
+    L = setup.wheelbase_m
+    v = 60.0
+    p = float(np.interp(v, env.v, env.pitch_deg))
+    _, down, x_cop = aero_loads(AeroParams(), v, 0.0, p)
+    share_f = (x_cop + L) / L
+    kt = tyre.vertical_stiffness_N_per_m
+    rate = [1 / (1 / (ax.wheel_rate_N_per_m + 0.5 * ax.third_rate_N_per_m) + 1 / kt)
+            for ax in (setup.front, setup.rear)]
+    dz_f = 0.5 * down * share_f / rate[0]
+    dz_r = 0.5 * down * (1 - share_f) / rate[1]
+    assert p == pytest.approx(env.pitch_deg[0] + math.degrees((dz_r - dz_f) / L), abs=1e-5)
+    assert env.pitch_deg[0] == pytest.approx(STATIC_PITCH_DEG, abs=1e-4)
+    assert p > env.pitch_deg[0]     # the rear-biased downforce pitches the nose up
+
+
+# --- the passes against integrations of the envelope -----------------------------------------
+def stadium(radius_m=25.0, straight_m=800.0, grade_on_straight=0.0):
+    """Two semicircles (left) joined by two straights; returns (track, first index of
+    straight 1, its length)."""
+    arc = int(round(math.pi * radius_m))
+    ds = math.pi * radius_m / arc    # each semicircle is exactly pi R
+    ns = int(round(straight_m / ds))
+    k = np.concatenate([np.full(arc, 1 / radius_m), np.zeros(ns), np.full(arc, 1 / radius_m),
+                        np.zeros(ns)])
+    g = np.zeros_like(k)
+    g[arc:arc + ns] = grade_on_straight
+    return track_from_curvature(k, g, ds=ds), arc, ns
+
+
+def test_forward_pass_equals_integration_of_drive_envelope(env):
+    """Out of a 25 m hairpin onto an 800 m straight: v(s) = solution of v dv/ds = f_d a(v)."""
+    lim = DriverLimits(drive=0.8, brake=0.9, corner_left=0.95, corner_right=0.95)
+    tr, i0, ns = stadium()
+    s, v = speed_profile(tr, env, lim)
+    v_apex = float(apex_speeds(env, np.array([1 / 25.0]), lim)[0])
+    assert v[i0 - 10] == pytest.approx(v_apex, rel=1e-9)     # constant on the hairpin
+    sol = solve_ivp(lambda x, y: [lim.drive * env.ax_drive(y[0]) / y[0]],
+                    (0.0, 300.0), [v[i0 - 1]], rtol=1e-9, atol=1e-9, dense_output=True)
+    x = s[i0 - 1:i0 + 300] - s[i0 - 1]
+    np.testing.assert_allclose(v[i0 - 1:i0 + 300], sol.sol(x)[0], rtol=2e-3)
+
+
+def test_braking_distance_equals_integral_of_brake_envelope(env):
+    """Before the next hairpin: distance from v1 down to v2 = integral v dv / (f_b a_brake(v))."""
+    lim = DriverLimits(drive=0.8, brake=0.9, corner_left=0.95, corner_right=0.95)
+    tr, i0, ns = stadium()
+    s, v = speed_profile(tr, env, lim)
+    zone = slice(i0, i0 + ns)
+    vs, ss = v[zone], s[zone]
+    k_peak = int(np.argmax(vs))
+    vb, sb = vs[k_peak:], ss[k_peak:]                       # monotonic braking zone
+    assert np.all(np.diff(vb) < 0)
+    v1, v2 = 0.95 * vb[0], 1.1 * vb[-1]
+    s1 = np.interp(-v1, -vb, sb)
+    s2 = np.interp(-v2, -vb, sb)
+    dist, _ = quad(lambda u: u / (lim.brake * env.ax_brake(u)), v2, v1)
+    assert s2 - s1 == pytest.approx(dist, rel=3e-3)
+
+
+def test_limit_fractions_scale_lateral_acceleration_per_side(env):
+    """Figure-eight (left lobe, right lobe): v^2 |k| = f_side ay_max(v) exactly on each lobe."""
+    R = 60.0
+    n = int(round(2 * math.pi * R))
+    ds = 2 * math.pi * R / n
+    k = np.concatenate([np.full(n, 1 / R), np.full(n, -1 / R)])
+    tr = track_from_curvature(k, ds=ds)
+    lim = DriverLimits(drive=1.0, brake=1.0, corner_left=0.9, corner_right=0.6)
+    s, v = speed_profile(tr, env, lim)
+    vl, vr = v[n // 2], v[n + n // 2]
+    assert vl ** 2 / R == pytest.approx(0.9 * env.ay_max(vl), rel=1e-6)
+    assert vr ** 2 / R == pytest.approx(0.6 * env.ay_max(vr), rel=1e-6)
+    s_full, v_full = speed_profile(tr, env, FULL)
+    assert vr < vl < v_full[n // 2]
+
+
+def test_uphill_reduces_exit_speed_by_expected_amount(env):
+    """5 % up the straight: v(s) solves v dv/ds = f_d a(v) - g sin(atan 0.05); the loss against
+    the flat straight matches the two integrations."""
+    lim = DriverLimits(drive=0.9, brake=0.85, corner_left=0.97, corner_right=0.97)
+    flat, i0, _ = stadium()
+    hill, _, _ = stadium(grade_on_straight=0.05)
+    _, v_flat = speed_profile(flat, env, lim)
+    s, v_hill = speed_profile(hill, env, lim)
+    gs = GRAVITY * math.sin(math.atan(0.05))
+    x_end = 250.0
+    out = []
+    for g_ in (0.0, gs):
+        sol = solve_ivp(lambda x, y: [(lim.drive * env.ax_drive(y[0]) - g_) / y[0]],
+                        (0.0, x_end), [v_flat[i0 - 1]], rtol=1e-9, atol=1e-9)
+        out.append(sol.y[0, -1])
+    j = i0 - 1 + int(round(x_end / flat.ds))
+    assert v_flat[j] == pytest.approx(out[0], rel=2e-3)
+    assert v_hill[j] == pytest.approx(out[1], rel=2e-3)
+    assert v_flat[j] - v_hill[j] == pytest.approx(out[0] - out[1], rel=0.03)
+    assert out[0] - out[1] > 1.0        # a real effect: over 1 m/s after 250 m
+
+
+def test_v_start_sets_the_forward_pass_origin(env):
+    """With ``v_start`` the profile begins at that speed and accelerates by the envelope."""
+    tr, i0, ns = stadium()
+    s, v = speed_profile(tr, env, VALIDATION, v_start=10.0)
+    assert v[0] == pytest.approx(10.0)
+    v2_1 = 10.0 ** 2 + 2 * tr.ds * VALIDATION.drive * env.ax_drive(10.0, 10.0 ** 2 / 25.0)
+    assert v[1] ** 2 == pytest.approx(v2_1, rel=5e-3)
+
+
+def test_presets_are_the_dissertation_sets():
+    assert (VALIDATION.drive, VALIDATION.brake, VALIDATION.corner_left,
+            VALIDATION.corner_right) == (0.90, 0.85, 0.97, 0.97)     # Table 4.1
+    assert (DOE.drive, DOE.brake, DOE.corner_left, DOE.corner_right) == (0.55, 0.70, 0.70, 0.70)
+
+
+@pytest.mark.parametrize("bad", [0.0, 1.2, float("nan")])
+def test_bad_limit_is_a_clear_error(env, bad):
+    tr, _, _ = stadium()
+    with pytest.raises(InputError, match="corner_right: expected a fraction"):
+        speed_profile(tr, env, DriverLimits(corner_right=bad))
+
+
+def test_zwartkops_lap_times_order(env):
+    """Lower limits give a slower lap; the full envelope is the fastest (same car, same track)."""
+    from lmp2drake.track import load_track
+
+    tr = load_track("zwartkops")
+    times = [profile_lap_time(*speed_profile(tr, env, lim), tr.length)
+             for lim in (FULL, VALIDATION, DOE)]
+    assert times[0] < times[1] < times[2]
