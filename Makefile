@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-all bench clean
+.PHONY: setup demo test test-all bench clean browser
 
 setup: $(STAMP)
 
@@ -17,10 +17,13 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/lmp2drake demo --out out/demo
 
-test: $(STAMP)
+browser:
+	sh tools/install-chromium.sh
+
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -n 2 -q
 
-test-all: $(STAMP)
+test-all: $(STAMP) browser
 	$(BIN)/python -m pytest -n 2 -q -m ''
 
 bench: $(STAMP)

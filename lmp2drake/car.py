@@ -125,9 +125,29 @@ class AxleParams:
 
 @dataclass
 class TyreSetup:
-    """Which tyre property file the car runs (bundled name or path)."""
+    """Which tyre property file the car runs (bundled name or path), and grip scales.
+
+    ``mu_scale`` scales the peak force (D) of every tyre, longitudinal and lateral
+    (temperature, heat cycles: the ``tyre_grip`` effect); ``rear_mu_scale`` scales the rear
+    tyres on top of it (1 = same tyres front and rear, as the dissertation assumed).
+    """
 
     property_file: str = "modified"
+    mu_scale: float = field(default=1.0, metadata={"min": 0.05, "max": 3.0})
+    rear_mu_scale: float = field(default=1.0, metadata={"min": 0.05, "max": 3.0})
+
+    def tyre_properties(self):
+        """(front-left, rear-left) :class:`lmp2drake.tyres.TyreProperties` with the scales."""
+        import dataclasses as _dc
+
+        from .tir import load_tyre
+
+        base = load_tyre(self.property_file)
+        front = _dc.replace(base, mu_x_scale=base.mu_x_scale * self.mu_scale,
+                            mu_y_scale=base.mu_y_scale * self.mu_scale)
+        rear = _dc.replace(front, mu_x_scale=front.mu_x_scale * self.rear_mu_scale,
+                           mu_y_scale=front.mu_y_scale * self.rear_mu_scale)
+        return front, rear
 
 
 @dataclass

@@ -93,34 +93,35 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
 
     from .diagram import make_car_diagram, make_simulator, set_static_state
     from .driver import DriverParams, PreviewDriver
-    from .speed_profile import DriverLimits, GGVEnvelope, speed_profile
-    from .tir import load_tyre
+    from .speed_profile import GGVEnvelope, speed_profile
     from .tyres import effective_rolling_radius
 
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise InputError(f"--duration-s: expected a positive number of seconds, found {duration_s}")
-    limits = _limits(driver, DriverLimits)
+    limits = _limits(driver)
     if isinstance(road, str):
         road_obj = make_road(track, road, seed, elevation=elevation)
     else:
         road_obj = road
-    tyre_props = load_tyre(car.tyre.property_file)
-    tyres = PacejkaTyreSet(tyre_props)
-    envelope = GGVEnvelope.from_car(car)
+    tyre_props, rear_props = car.tyre.tyre_properties()
+    tyres = PacejkaTyreSet(tyre_props, rear_props)
+    envelope = GGVEnvelope.from_car(car, tyre=tyre_props)
     profile = speed_profile(track, envelope, limits)
     builder = DiagramBuilder()
     cd = make_car_diagram(car, road=road_obj, tyres=tyres, aero=car.aero, brakes=car.brakes,
                           powertrain=car.powertrain, builder=builder, connect_command=False)
     model, plant = cd.model, cd.model.plant
-    drv = builder.AddSystem(PreviewDriver(model, track, profile, car,
-                                          driver_params or DriverParams()))
-    builder.Connect(plant.get_state_output_port(), drv.get_input_port(0))
-    builder.Connect(drv.get_output_port(0), cd.command_input)
+    r_e = effective_rolling_radius(tyre_props, model.setup.corners[2].static_load_N)
+    drv = builder.AddSystem(PreviewDriver(model, track, profile,
+                                          params=driver_params or DriverParams(),
+                                          powertrain=car.powertrain, rolling_radius_m=r_e))
+    builder.Connect(plant.get_state_output_port(), drv.plant_state_input_port())
+    builder.Connect(drv.command_output_port(), cd.command_input)
     period = 1.0 / LOG_RATE_HZ
     logs = {
         "state": LogVectorOutput(plant.get_state_output_port(), builder, period),
         "wheel": LogVectorOutput(cd.forces.wheel_data_output_port(), builder, period),
-        "command": LogVectorOutput(drv.get_output_port(0), builder, period),
+        "command": LogVectorOutput(drv.command_output_port(), builder, period),
         "rpm": LogVectorOutput(cd.powertrain.get_engine_rpm_output_port(), builder, period),
         "gear": LogVectorOutput(cd.powertrain.get_gear_output_port(), builder, period),
     }
@@ -140,10 +141,9 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     set_static_state(pc, model, tyre_stiffness_N_per_m=tyre_props.vertical_stiffness_N_per_m,
                      tyre_radius_m=tyre_props.unloaded_radius_m, x_m=x0, y_m=y0,
                      yaw_rad=float(track.heading[0]), z_road_m=z0, speed_mps=initial_speed_mps,
-                     rolling_radius_m=effective_rolling_radius(
-                         tyre_props, model.setup.corners[2].static_load_N))
+                     rolling_radius_m=r_e)
     cd.powertrain.SetGear(cd.powertrain.GetMyMutableContextFromRoot(root), initial_gear)
-    drv.set_initial_state(drv.GetMyMutableContextFromRoot(root), gear=initial_gear)
+    drv.set_initial_state(drv.GetMyMutableContextFromRoot(root), s_m=0.0, gear=initial_gear)
     if vis is not None:
         start_recording(vis)
     failure = None
@@ -183,13 +183,15 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     return result
 
 
-def _limits(driver, DriverLimits):
+def _limits(driver):
+    from . import speed_profile
+
     if isinstance(driver, str):
         key = driver.strip().lower()
         if key == "validation":
-            return DriverLimits.VALIDATION
+            return speed_profile.VALIDATION
         if key == "doe":
-            return DriverLimits.DOE
+            return speed_profile.DOE
         raise InputError(f"--driver {driver!r}: expected validation or doe")
     return driver
 
@@ -266,7 +268,7 @@ def build_log(logs, root, model, track, road, drv) -> pd.DataFrame:
     ds = (ds + L / 2) % L - L / 2
     dist = np.concatenate([[0.0], np.cumsum(ds)]) + s_arr[0]
     # Pitch (+ nose up) and roll (+ right side down), relative to the road grade under the car.
-    pitch_world = np.arcsin(np.clip(-bx[2], -1, 1))        # nose-up positive
+    pitch_world = np.arcsin(np.clip(bx[2], -1, 1))         # nose-up positive
     grade = np.interp(np.mod(s_arr, L), track.s, track.grade, period=L)
     pitch = pitch_world - np.arctan(grade)
     roll = np.arctan2(by[2], bz[2])
@@ -282,7 +284,7 @@ def build_log(logs, root, model, track, road, drv) -> pd.DataFrame:
         "x_m": p[0], "y_m": p[1], "z_m": p[2], "yaw_rad": yaw, "speed_mps": speed,
         "ax_mps2": ax, "ay_mps2": ay, "az_mps2": az,
         "yaw_rate_radps": np.sum(w * bz, axis=0),
-        "steering_wheel_angle_rad": C[0] * drv.steering_ratio,
+        "steering_wheel_angle_rad": C[0] * drv.params.steering_ratio,
         "road_wheel_angle_rad": C[0], "throttle": C[1], "brake": C[3], "gear": gear,
         "engine_rpm": rpm, "pitch_rad": pitch, "roll_rad": roll,
         "ride_height_front_m": rides[0], "ride_height_rear_m": rides[1],

@@ -23,8 +23,11 @@ torques), with no suspension dynamics:
   (:func:`lmp2drake.brakes.brake_force_N`); ``F_tyres`` is the largest total the fixed brake
   balance allows before the first axle's peak ``D_x`` (with load transfer) is reached. Engine
   braking is left out (conservative).
-- **Combined** (friction ellipse): at lateral use ``e = ay / ay_max(v)`` the tyre-limited
-  longitudinal forces shrink by ``sqrt(1 - e^2)``; engine force, drag and rolling do not.
+- **Combined** (friction ellipse on the net accelerations, the classic g-g-V form): at
+  lateral use ``e = ay / ay_max(v)`` the net drive acceleration (when positive) and the
+  braking deceleration shrink by ``sqrt(1 - e^2)``. At the apex (``e = 1``) the speed is
+  held: the power to overcome drag there is taken to cost no grip, so the apex speed is the
+  pure-lateral ``v^2 |k| = ay_max(v)``.
 
 Grade enters the passes as ``g sin(atan(grade))`` (``grade = dz/ds``); the normal-load change
 ``cos(atan(grade))`` and vertical curvature are ignored (< 0.4 % at Zwartkops' 8.4 % max).
@@ -278,15 +281,14 @@ class GGVEnvelope:
         """Net forward acceleration (m/s^2) at full throttle, speed ``v``, lateral use ``ay``.
 
         Negative above the top speed (drag exceeds the drive force)."""
-        fe = self._at(self.f_engine, v)
-        ft = self._at(self.f_drive_tyre, v) * self._ellipse(v, ay)
-        return (np.minimum(fe, ft) - self._at(self.f_resist, v)) / self.mass_kg
+        a = (np.minimum(self._at(self.f_engine, v), self._at(self.f_drive_tyre, v))
+             - self._at(self.f_resist, v)) / self.mass_kg
+        return np.where(a > 0.0, a * self._ellipse(v, ay), a)
 
     def ax_brake(self, v, ay=0.0):
         """Deceleration (m/s^2, positive) at full brake, speed ``v``, lateral use ``ay``."""
-        fb = np.minimum(self._at(self.f_brake_torque, v),
-                        self._at(self.f_brake_tyre, v) * self._ellipse(v, ay))
-        return (fb + self._at(self.f_resist, v)) / self.mass_kg
+        fb = np.minimum(self._at(self.f_brake_torque, v), self._at(self.f_brake_tyre, v))
+        return (fb + self._at(self.f_resist, v)) / self.mass_kg * self._ellipse(v, ay)
 
 
 def _corner_fraction(curvature: np.ndarray, limits: DriverLimits) -> np.ndarray:
@@ -374,8 +376,8 @@ def speed_profile(track, envelope: GGVEnvelope, limits: DriverLimits, *,
             aym = lerp(ay_t, j, w)
             e = (v * v * k / f) / aym if aym > 0.0 else 1.0
             el = math.sqrt(1.0 - e * e) if e < 1.0 else 0.0
-            fx = min(lerp(fe_t, j, w), lerp(fdt_t, j, w) * el)
-            return fd * (fx - lerp(fr_t, j, w)) / m - gs
+            a0 = (min(lerp(fe_t, j, w), lerp(fdt_t, j, w)) - lerp(fr_t, j, w)) / m
+            return fd * (a0 * el if a0 > 0.0 else a0) - gs
         return a
 
     def decel(i):
@@ -386,8 +388,8 @@ def speed_profile(track, envelope: GGVEnvelope, limits: DriverLimits, *,
             aym = lerp(ay_t, j, w)
             e = (v * v * k / f) / aym if aym > 0.0 else 1.0
             el = math.sqrt(1.0 - e * e) if e < 1.0 else 0.0
-            fx = min(lerp(fbt_t, j, w), lerp(fbty_t, j, w) * el)
-            return fb * (fx + lerp(fr_t, j, w)) / m + gs
+            fx = min(lerp(fbt_t, j, w), lerp(fbty_t, j, w))
+            return fb * (fx + lerp(fr_t, j, w)) / m * el + gs
         return a
 
     cap2 = (v_apex * v_apex).tolist()

@@ -139,15 +139,15 @@ def test_drive_envelope_is_best_gear_tractive_force(car, tyre, env):
     assert 0.0 < env.v_top < 90.0
 
 
-def test_friction_ellipse_in_combined_use(env):
-    """At 20 m/s the brake is torque limited; at e = ay/ay_max = 0.9 the tyre term
-    sqrt(1 - 0.81) D takes over, when smaller."""
-    v = 20.0
-    ay = 0.9 * env.ay_max(v)
-    fb_tyre = env._at(env.f_brake_tyre, v) * math.sqrt(1 - 0.81)
-    fb = min(env._at(env.f_brake_torque, v), fb_tyre)
-    assert env.ax_brake(v, ay) == pytest.approx((fb + env._at(env.f_resist, v)) / env.mass_kg)
-    assert env.ax_drive(v, env.ay_max(v)) < 0.0       # no drive left at the lateral limit
+@pytest.mark.parametrize("e", [0.0, 0.6, 0.9, 1.0])
+def test_friction_ellipse_in_combined_use(env, e):
+    """At lateral use e = ay/ay_max both net accelerations shrink by sqrt(1 - e^2)."""
+    for v in (20.0, 45.0):
+        ay = e * env.ay_max(v)
+        k = math.sqrt(1 - e * e)
+        assert env.ax_brake(v, ay) == pytest.approx(env.ax_brake(v) * k, abs=1e-12)
+        assert env.ax_drive(v, ay) == pytest.approx(env.ax_drive(v) * k, abs=1e-12)
+    assert env.ax_drive(env.v_top + 5.0) < 0.0        # above top speed drag wins
 
 
 def test_ride_attitude_balances_the_aero_load(car, tyre, env):
@@ -191,9 +191,11 @@ def test_forward_pass_equals_integration_of_drive_envelope(env):
     v_apex = float(apex_speeds(env, np.array([1 / 25.0]), lim)[0])
     assert v[i0 - 10] == pytest.approx(v_apex, rel=1e-9)     # constant on the hairpin
     sol = solve_ivp(lambda x, y: [lim.drive * env.ax_drive(y[0]) / y[0]],
-                    (0.0, 300.0), [v[i0 - 1]], rtol=1e-9, atol=1e-9, dense_output=True)
-    x = s[i0 - 1:i0 + 300] - s[i0 - 1]
-    np.testing.assert_allclose(v[i0 - 1:i0 + 300], sol.sol(x)[0], rtol=2e-3)
+                    (0.0, 300.0), [v[i0]], rtol=1e-9, atol=1e-9, dense_output=True)
+    # sample i0 - 1 is the last on the hairpin (a = 0 at the apex), so the run starts at i0
+    assert v[i0] == pytest.approx(v_apex, rel=1e-9)
+    x = s[i0:i0 + 300] - s[i0]
+    np.testing.assert_allclose(v[i0:i0 + 300], sol.sol(x)[0], rtol=2e-3)
 
 
 def test_braking_distance_equals_integral_of_brake_envelope(env):
@@ -242,9 +244,9 @@ def test_uphill_reduces_exit_speed_by_expected_amount(env):
     out = []
     for g_ in (0.0, gs):
         sol = solve_ivp(lambda x, y: [(lim.drive * env.ax_drive(y[0]) - g_) / y[0]],
-                        (0.0, x_end), [v_flat[i0 - 1]], rtol=1e-9, atol=1e-9)
+                        (0.0, x_end), [v_flat[i0]], rtol=1e-9, atol=1e-9)
         out.append(sol.y[0, -1])
-    j = i0 - 1 + int(round(x_end / flat.ds))
+    j = i0 + int(round(x_end / flat.ds))
     assert v_flat[j] == pytest.approx(out[0], rel=2e-3)
     assert v_hill[j] == pytest.approx(out[1], rel=2e-3)
     assert v_flat[j] - v_hill[j] == pytest.approx(out[0] - out[1], rel=0.03)

@@ -1,10 +1,11 @@
 """``lmp2drake demo``: the main job on the bundled defaults (what ``make demo`` runs).
 
-Until the lap simulation lands (issue 6) it prints the car report of both cars and writes
-them as JSON to ``--out``.
+Simulates a lap of Zwartkops with the 3 SDS car and the validation driver, writing its log,
+Meshcat recording, plots and summary into ``--out``, and the car reports of both cars.
 """
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from pathlib import Path
 def register(subparsers) -> None:
     demo = subparsers.add_parser("demo", help="run the main job on the bundled defaults")
     demo.add_argument("--out", default="out/demo", help="output folder")
+    demo.add_argument("--duration-s", type=float, default=62.0)
     demo.set_defaults(handler=_demo)
 
 
@@ -19,6 +21,7 @@ def _demo(args) -> int:
     from ..car import load_car
     from ..rig import car_report
     from .car import _text
+    from .simulate import run_lap
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -27,5 +30,14 @@ def _demo(args) -> int:
         print(_text(report))
         print()
         (out / f"{name}-report.json").write_text(json.dumps(report, indent=2) + "\n")
-    print(f"reports written to {out}/")
+    lap = argparse.Namespace(car="lmp2-3sds", track="zwartkops", duration_s=args.duration_s,
+                             driver="validation", road="smooth", no_elevation=False, seed=0,
+                             overrides=[], no_recording=False, no_plots=False, out=str(out / "lap"))
+    summary = run_lap(lap)
+    print(f"lap of Zwartkops, 3 SDS car, {args.duration_s:g} s: status {summary['status']}, "
+          f"{summary.get('distance_m', float('nan')):.1f} m, "
+          f"vmax {summary.get('v_max_kph', float('nan')):.1f} km/h, "
+          f"vmin {summary.get('v_min_kph', float('nan')):.1f} km/h, "
+          f"wall {summary['wall_s']:.1f} s ({summary['realtime_factor']:.1f}x real time)")
+    print(f"recording, plots, log and summary in {out / 'lap'}/")
     return 0

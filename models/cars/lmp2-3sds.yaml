@@ -45,6 +45,8 @@ rear:
   static_toe_deg: 0.0
 tyre:
   property_file: modified         # Table 3.5 (models/tyres/lmp2-modified.tir)
+  mu_scale: 1.0                   # diagnosis factor (tyre grip), nominal 1
+  rear_mu_scale: 1.0              # same tyres front and rear (section 3.4)
 aero:                             # Appendix A, eqs A.1-A.6 (lmp2drake.aero)
   air_density_kg_m3: 1.225        # eq A.1/A.2
   lift_area_m2: 2.219             # eq A.2, AL
