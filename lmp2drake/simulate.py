@@ -167,6 +167,9 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
         failure = Failure("solver", sim.get_context().get_time(), float("nan"),
                           " ".join(str(exc).split())[:300])
     wall = time.perf_counter() - t0
+    integ = sim.get_integrator()
+    stats = {"steps": integ.get_num_steps_taken(),
+             "derivative_evaluations": integ.get_num_derivative_evaluations()}
     log = build_log(logs, root, model, track, road_obj, drv)
     if failure is not None and not math.isfinite(failure.distance_m) and len(log):
         failure.distance_m = float(log["distance_m"].iloc[-1])
@@ -177,7 +180,8 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     status = "ok" if failure is None else failure.reason
     log.attrs.update(meta | {"status": status})
     result = SimResult(log=log, status=status, failure=failure, wall_s=wall,
-                       sim_time_s=float(sim.get_context().get_time()), meta=meta)
+                       sim_time_s=float(sim.get_context().get_time()),
+                       meta=meta | {"integrator_stats": stats})
     if vis is not None:
         result.meta["visualizer"] = vis
     return result
