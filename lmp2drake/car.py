@@ -16,10 +16,13 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from . import config
 from .aero import AeroParams
 from .brakes import BrakeParams
 from .errors import InputError
+from .jit import bisect_right, njit
 from .powertrain import PowertrainParams
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -65,15 +68,21 @@ class DamperCurve:
         return f, v
 
 
-def damper_force(table: tuple[tuple[float, ...], tuple[float, ...]], v_mps: float) -> float:
-    """Damper force (N) at shaft velocity ``v_mps`` from an :meth:`DamperCurve.si_table`."""
-    vs, fs = table
-    i = bisect.bisect_right(vs, v_mps) - 1
+@njit
+def damper_force_xy(vs, fs, v_mps):
+    """Piecewise-linear table lookup, linear beyond the ends (compiled; arrays ``vs``, ``fs``)."""
+    i = bisect_right(vs, v_mps) - 1
     if i < 0:
         i = 0
     elif i >= len(vs) - 1:
         i = len(vs) - 2
     return fs[i] + (fs[i + 1] - fs[i]) * (v_mps - vs[i]) / (vs[i + 1] - vs[i])
+
+
+def damper_force(table: tuple[tuple[float, ...], tuple[float, ...]], v_mps: float) -> float:
+    """Damper force (N) at shaft velocity ``v_mps`` from an :meth:`DamperCurve.si_table`."""
+    vs, fs = table
+    return damper_force_xy(np.asarray(vs, dtype=float), np.asarray(fs, dtype=float), float(v_mps))
 
 
 @dataclass
@@ -86,6 +95,12 @@ class ChassisParams:
     izz_kg_mm2: float = 6.0e8
     cog_behind_front_axle_m: float = 1.595
     cog_height_m: float = 0.300
+    # Ballast or an unknown extra mass, at the chassis CoG (the `mass` diagnosis cause).
+    added_mass_kg: float = field(default=0.0, metadata={"max": 500.0})
+
+    @property
+    def sprung_mass_kg(self) -> float:
+        return self.mass_kg + self.added_mass_kg
 
     def validate(self, source: str) -> None:
         if self.mass_kg <= 0:
@@ -151,6 +166,20 @@ class TyreSetup:
 
 
 @dataclass
+class EnvironmentParams:
+    """The conditions of a run: how much of the track's elevation the model sees, and wind.
+
+    ``elevation_scale`` multiplies the track's elevation and grade (0: a flat model, as the
+    dissertation's ADAMS road; 1: the real elevation). The wind blows FROM ``wind_from_deg``,
+    measured counter-clockwise from +x of the world (track) frame W (0 = from +x, 90 = from +y).
+    """
+
+    elevation_scale: float = field(default=1.0, metadata={"max": 2.0})
+    wind_speed_mps: float = field(default=0.0, metadata={"max": 40.0})
+    wind_from_deg: float = field(default=0.0, metadata={"max": 360.0})
+
+
+@dataclass
 class CarParams:
     """A complete car variant."""
 
@@ -163,6 +192,7 @@ class CarParams:
     aero: AeroParams = field(default_factory=AeroParams)
     powertrain: PowertrainParams = field(default_factory=PowertrainParams)
     brakes: BrakeParams = field(default_factory=BrakeParams)
+    environment: EnvironmentParams = field(default_factory=EnvironmentParams)
 
     def validate(self, source: str) -> None:
         if self.variant == "2sds":
@@ -179,7 +209,8 @@ class CarParams:
 
     @property
     def total_mass_kg(self) -> float:
-        return self.chassis.mass_kg + 2 * self.front.wheel_mass_kg + 2 * self.rear.wheel_mass_kg
+        return (self.chassis.sprung_mass_kg + 2 * self.front.wheel_mass_kg
+                + 2 * self.rear.wheel_mass_kg)
 
 
 def car_path(name_or_path: str | Path) -> Path:

@@ -91,7 +91,7 @@ def generate_sdf(car: CarParams, setup: SuspensionSetup, tyre_radius_m: float,
     out.append(f'  <model name="{escape(car.name)}">\n')
     # Chassis (sprung mass).
     out.append('    <link name="chassis">\n')
-    out.append(_inertial(ch.mass_kg, (*cog, 0, 0, 0), ch.ixx_kg_mm2 * 1e-6,
+    out.append(_inertial(ch.sprung_mass_kg, (*cog, 0, 0, 0), ch.ixx_kg_mm2 * 1e-6,
                          ch.iyy_kg_mm2 * 1e-6, ch.izz_kg_mm2 * 1e-6))
     body_rgba = (0.05, 0.25, 0.6, 1.0)
     out.append(_box_visual("tub", (-1.45, 0, 0.33, 0, 0, 0), (3.6, 1.0, 0.34), body_rgba))

@@ -78,15 +78,31 @@ def make_road(track, spec: str, seed: int, *, elevation: bool = True):
     raise InputError(f"--road {spec!r}: expected smooth, flat or iri:<m/km>")
 
 
+def with_elevation_scale(track, scale: float):
+    """A copy of ``track`` whose elevation and grade are multiplied by ``scale``."""
+    from .track import Track
+
+    if scale == 1.0:
+        return track
+    return Track(s=track.s, x=track.x, y=track.y, z=track.z * scale, heading=track.heading,
+                 curvature=track.curvature, grade=track.grade * scale,
+                 width_left=track.width_left, width_right=track.width_right,
+                 length=track.length, name=track.name,
+                 meta=dict(track.meta) | {"elevation_scale": scale})
+
+
 def simulate(*, car: CarParams, track, duration_s: float, driver="validation", road="smooth",
              seed: int = 0, meshcat=None, elevation: bool = True, driver_params=None,
              initial_speed_mps: float = INITIAL_SPEED_MPS, initial_gear: int = INITIAL_GEAR,
-             progress=None) -> SimResult:
+             profile=None, progress=None) -> SimResult:
     """Simulate ``car`` on ``track`` for ``duration_s``; see the module docstring.
 
     ``driver``: ``"validation"`` / ``"doe"`` (limit sets of Table 4.1 / section 5.1) or a
     :class:`lmp2drake.speed_profile.DriverLimits`. ``road``: a spec for :func:`make_road` or
-    a road object. ``progress``: a callable ``(t_s)`` called every :data:`CHECK_PERIOD_S`.
+    a road object. ``elevation=False`` drops the track's elevation (the same as
+    ``environment.elevation_scale = 0``). ``profile``: ``(s, v_target)`` on ``track.s`` to
+    track instead of the quasi-steady-state profile (the correlation's tracking mode).
+    ``progress``: a callable ``(t_s)`` called every :data:`CHECK_PERIOD_S`.
     """
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
@@ -99,17 +115,23 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise InputError(f"--duration-s: expected a positive number of seconds, found {duration_s}")
     limits = _limits(driver)
+    env = car.environment
+    track = with_elevation_scale(track, env.elevation_scale if elevation else 0.0)
+    elevation = elevation and env.elevation_scale != 0.0
     if isinstance(road, str):
         road_obj = make_road(track, road, seed, elevation=elevation)
     else:
         road_obj = road
     tyre_props, rear_props = car.tyre.tyre_properties()
     tyres = PacejkaTyreSet(tyre_props, rear_props)
-    envelope = GGVEnvelope.from_car(car, tyre=tyre_props)
-    profile = speed_profile(track, envelope, limits)
+    if profile is None:
+        envelope = GGVEnvelope.from_car(car, tyre=tyre_props)
+        profile = speed_profile(track, envelope, limits)
     builder = DiagramBuilder()
     cd = make_car_diagram(car, road=road_obj, tyres=tyres, aero=car.aero, brakes=car.brakes,
-                          powertrain=car.powertrain, builder=builder, connect_command=False)
+                          powertrain=car.powertrain, wind_speed_mps=env.wind_speed_mps,
+                          wind_from_deg=env.wind_from_deg, builder=builder,
+                          connect_command=False)
     model, plant = cd.model, cd.model.plant
     r_e = effective_rolling_radius(tyre_props, model.setup.corners[2].static_load_N)
     drv = builder.AddSystem(PreviewDriver(model, track, profile,

@@ -114,8 +114,8 @@ def static_axle_loads(car: CarParams, wheelbase_m: float) -> tuple[float, float]
     """Static vertical load (N) on one front and one rear tyre, no aero."""
     ch = car.chassis
     front_frac = 1.0 - ch.cog_behind_front_axle_m / wheelbase_m
-    sprung_front = 0.5 * ch.mass_kg * GRAVITY * front_frac
-    sprung_rear = 0.5 * ch.mass_kg * GRAVITY * (1.0 - front_frac)
+    sprung_front = 0.5 * ch.sprung_mass_kg * GRAVITY * front_frac
+    sprung_rear = 0.5 * ch.sprung_mass_kg * GRAVITY * (1.0 - front_frac)
     return (sprung_front + car.front.wheel_mass_kg * GRAVITY,
             sprung_rear + car.rear.wheel_mass_kg * GRAVITY)
 

@@ -25,7 +25,7 @@ def test_every_assumed_car_parameter_is_documented():
               "differential": "differential", "lsd_preload_Nm": "lsd",
               "lsd_locking_drive": "lsd", "lsd_locking_coast": "lsd",
               "diff_slip_scale_radps": "differential", "spool_damping_Nm_s_per_rad": "spool",
-              "spin_scale_radps": "spin_scale_radps"}
+              "spin_scale_radps": "spin_scale_radps", "damper_mount_N_per_mm": "damper mounts"}
     for path in CARS_DIR.glob("*.yaml"):
         for line in path.read_text().splitlines():
             if "# A:" in line:

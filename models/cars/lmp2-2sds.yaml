@@ -9,6 +9,7 @@ chassis:
   izz_kg_mm2: 6.0e8               # Table 2.1 / A.4 (yaw)
   cog_behind_front_axle_m: 1.595  # A: chassis CoG, 45 % front static weight
   cog_height_m: 0.300             # A: chassis CoG height above the ground at design ride
+  added_mass_kg: 0.0              # diagnosis factor (mass), at the chassis CoG
 front:
   hardpoints: front               # Table A.1 (models/hardpoints/front.yaml)
   wheel_mass_kg: 12.0             # Table 2.1 / A.4
@@ -83,3 +84,7 @@ brakes:                           # Table 4.1 (lmp2drake.brakes)
   max_rear_torque_Nm: 500.0       # Table 4.1, per wheel
   front_balance: 0.7              # Table 4.1
   spin_scale_radps: 1.0           # A: smooth sign at standstill
+environment:                      # the conditions of a run
+  elevation_scale: 1.0            # 1 = the track's real elevation, 0 = flat (the dissertation's road)
+  wind_speed_mps: 0.0             # diagnosis factor (wind)
+  wind_from_deg: 0.0
