@@ -29,8 +29,11 @@ torques), with no suspension dynamics:
   held: the power to overcome drag there is taken to cost no grip, so the apex speed is the
   pure-lateral ``v^2 |k| = ay_max(v)``.
 
-Grade enters the passes as ``g sin(atan(grade))`` (``grade = dz/ds``); the normal-load change
-``cos(atan(grade))`` and vertical curvature are ignored (< 0.4 % at Zwartkops' 8.4 % max).
+Grade enters the passes as ``g sin(atan(grade))`` (``grade = dz/ds``). The normal load is
+scaled by ``lam = cos(atan(grade)) + v^2 k_v / g`` (``k_v = d(grade)/ds``, negative over a
+crest): the lateral limit used at a sample is ``lam ay_max(v)`` (apex speeds and the
+ellipse); the longitudinal maxima are not scaled (the drive is mostly power limited and the
+brakes torque limited).
 
 **Limit scaling** (:class:`DriverLimits`, SmartDriver-like fractions of the capability): the
 envelope is scaled along each half-axis. With ``f_c`` = ``corner_left`` where the track
@@ -61,6 +64,10 @@ from .suspension import GRAVITY
 ENVELOPE_V_MAX_MPS = 110.0
 ENVELOPE_DV_MPS = 0.25
 _LOAD_TRANSFER_ITERATIONS = 30
+# A: vertical curvature of the track averaged over 20 m (the grade is already smoothed);
+# the normal-load factor is kept >= 0.2 (a crest taken flat out never unloads the car fully).
+VERTICAL_CURVATURE_SMOOTH_M = 20.0
+MIN_LOAD_FACTOR = 0.2
 
 
 @dataclass
@@ -136,16 +143,20 @@ class GGVEnvelope:
 
     # --- construction ---------------------------------------------------------------------
     @classmethod
-    def from_car(cls, car, *, tyre=None, aero=None, powertrain=None, brakes=None,
-                 pitch_deg: float | None = None, rolling_resistance: float | None = None
-                 ) -> "GGVEnvelope":
+    def from_car(cls, car, *, tyre=None, rear_tyre=None, aero=None, powertrain=None,
+                 brakes=None, pitch_deg: float | None = None,
+                 rolling_resistance: float | None = None) -> "GGVEnvelope":
         """Envelope of ``car`` (:class:`~lmp2drake.car.CarParams`).
 
-        ``tyre``: :class:`~lmp2drake.tyres.TyreProperties` (default
-        ``load_tyre(car.tyre.property_file)``); ``aero``/``powertrain``/``brakes``: parameter
-        dataclasses (defaults: their defaults); ``pitch_deg``: alpha_p for the aero map (deg,
-        nose up +; default the static pitch); ``rolling_resistance``: coefficient (default
-        the tyre set's, :data:`lmp2drake.car_forces.ROLLING_RESISTANCE_COEFF`).
+        ``tyre`` / ``rear_tyre``: :class:`~lmp2drake.tyres.TyreProperties` of the front and
+        rear tyres (default ``car.tyre.tyre_properties()`` when the car has it, else
+        ``load_tyre(car.tyre.property_file)``; ``rear_tyre`` defaults to ``tyre`` when only
+        ``tyre`` is given); ``aero``/``powertrain``/``brakes``: parameter dataclasses (default
+        the car's own ``car.aero`` etc. when present, else the dataclass defaults);
+        ``pitch_deg``: a fixed alpha_p for the aero map (deg, nose up +; default: the
+        quasi-static ride attitude at each speed, see the module docstring);
+        ``rolling_resistance``: coefficient (default
+        :data:`lmp2drake.car_forces.ROLLING_RESISTANCE_COEFF`).
         """
         from .aero import AeroParams, aero_loads
         from .brakes import BrakeParams, brake_force_N
@@ -157,10 +168,17 @@ class GGVEnvelope:
         from .tir import load_tyre
         from .tyres import effective_rolling_radius
 
-        tyre = tyre if tyre is not None else load_tyre(car.tyre.property_file)
-        aero = aero if aero is not None else AeroParams()
-        pt = powertrain if powertrain is not None else PowertrainParams()
-        brakes = brakes if brakes is not None else BrakeParams()
+        if tyre is None:
+            if hasattr(car.tyre, "tyre_properties"):
+                tyre, rear_default = car.tyre.tyre_properties()
+            else:
+                tyre = rear_default = load_tyre(car.tyre.property_file)
+            rear_tyre = rear_tyre if rear_tyre is not None else rear_default
+        rear_tyre = rear_tyre if rear_tyre is not None else tyre
+        aero = aero if aero is not None else (getattr(car, "aero", None) or AeroParams())
+        pt = powertrain if powertrain is not None else (getattr(car, "powertrain", None)
+                                                        or PowertrainParams())
+        brakes = brakes if brakes is not None else (getattr(car, "brakes", None) or BrakeParams())
         crr = ROLLING_RESISTANCE_COEFF if rolling_resistance is None else float(rolling_resistance)
         aero.validate("GGVEnvelope.aero")
         pt.validate("GGVEnvelope.powertrain")
@@ -175,7 +193,7 @@ class GGVEnvelope:
         t_f, t_r = setup.front.track_m, setup.rear.track_m
         x_front = setup.corners[0].wheel_centre_V[0]
         x_rear = setup.corners[2].wheel_centre_V[0]
-        r_e = effective_rolling_radius(tyre, fz_r0)
+        r_e = effective_rolling_radius(rear_tyre, fz_r0)
         front_torque_share = brakes.front_balance
 
         v = np.arange(0.0, ENVELOPE_V_MAX_MPS + 0.5 * ENVELOPE_DV_MPS, ENVELOPE_DV_MPS)
@@ -219,7 +237,7 @@ class GGVEnvelope:
                 dff = m_f * ay * h / t_f
                 dfr = m_r * ay * h / t_r
                 cap_f = _peak_fy(tyre, fzf + dff) + _peak_fy(tyre, fzf - dff)
-                cap_r = _peak_fy(tyre, fzr + dfr) + _peak_fy(tyre, fzr - dfr)
+                cap_r = _peak_fy(rear_tyre, fzr + dfr) + _peak_fy(rear_tyre, fzr - dfr)
                 ay_new = min(cap_f / m_f, cap_r / m_r)
                 if abs(ay_new - ay) < 1e-9:
                     break
@@ -236,7 +254,7 @@ class GGVEnvelope:
             f_eng[i] = best
             F = 0.0
             for _ in range(_LOAD_TRANSFER_ITERATIONS):
-                F_new = 2.0 * _peak_fx(tyre, fzr + 0.5 * F * h / L)
+                F_new = 2.0 * _peak_fx(rear_tyre, fzr + 0.5 * F * h / L)
                 if abs(F_new - F) < 1e-6:
                     break
                 F = F_new
@@ -246,7 +264,7 @@ class GGVEnvelope:
             for _ in range(_LOAD_TRANSFER_ITERATIONS):
                 dfz = 0.5 * F * h / L
                 cap_f = 2.0 * _peak_fx(tyre, fzf + dfz)
-                cap_r = 2.0 * _peak_fx(tyre, fzr - dfz)
+                cap_r = 2.0 * _peak_fx(rear_tyre, fzr - dfz)
                 caps = []
                 if front_torque_share > 0.0:
                     caps.append(cap_f / front_torque_share)
@@ -295,21 +313,43 @@ def _corner_fraction(curvature: np.ndarray, limits: DriverLimits) -> np.ndarray:
     return np.where(curvature >= 0.0, limits.corner_left, limits.corner_right)
 
 
-def apex_speeds(envelope: GGVEnvelope, curvature, limits: DriverLimits) -> np.ndarray:
-    """Curvature-limited speeds (m/s): the largest v with ``v^2 |k| <= f_c ay_max(v)``, capped at
-    the envelope's top speed. Solved on the envelope's speed grid, then refined by bisection."""
+def vertical_load_factor(track, smooth_m: float = VERTICAL_CURVATURE_SMOOTH_M):
+    """(cos(atan(grade)), vertical curvature d(grade)/ds in 1/m) per sample; the normal load
+    factor at speed v is ``cos + v^2 k_v / g`` (crest: k_v < 0, less grip). k_v is the
+    periodic central difference of the grade, averaged over ``smooth_m``."""
+    grade = np.asarray(track.grade, float)
+    ds = float(track.ds)
+    kv = (np.roll(grade, -1) - np.roll(grade, 1)) / (2.0 * ds)
+    w = max(1, int(round(smooth_m / ds)))
+    if w > 1:
+        kern = np.ones(w) / w
+        kv = np.convolve(np.concatenate([kv[-w:], kv, kv[:w]]), kern, mode="same")[w:-w]
+    return np.cos(np.arctan(grade)), kv
+
+
+def apex_speeds(envelope: GGVEnvelope, curvature, limits: DriverLimits, cos_grade=None,
+                vertical_curvature=None) -> np.ndarray:
+    """Curvature-limited speeds (m/s): the largest v with ``v^2 |k| <= f_c lam(v) ay_max(v)``,
+    ``lam = cos_grade + v^2 k_v / g`` (1 without the optional arrays), capped at the envelope's
+    top speed; by bisection."""
     k = np.abs(np.asarray(curvature, float))
     fc = _corner_fraction(np.asarray(curvature, float), limits)
+    cg = np.ones(k.shape) if cos_grade is None else np.asarray(cos_grade, float)
+    kv = np.zeros(k.shape) if vertical_curvature is None else np.asarray(vertical_curvature, float)
+
+    def lam(v, c, q):
+        return np.maximum(c + v * v * q / GRAVITY, MIN_LOAD_FACTOR)
+
     v_top = envelope.v_top
     out = np.full(k.shape, v_top)
-    need = fc * envelope.ay_max(v_top) < v_top * v_top * k
+    need = fc * lam(v_top, cg, kv) * envelope.ay_max(v_top) < v_top * v_top * k
     if np.any(need):
         lo = np.zeros(int(need.sum()))
         hi = np.full(lo.shape, v_top)
-        kk, ff = k[need], fc[need]
-        for _ in range(50):      # bisection on g(v) = f ay_max(v) - v^2 k (one root: ay_max grows
-            mid = 0.5 * (lo + hi)  # slower than v^2 in every gear of the grid)
-            ok = ff * envelope.ay_max(mid) >= mid * mid * kk
+        kk, ff, cc, qq = k[need], fc[need], cg[need], kv[need]
+        for _ in range(50):      # bisection on g(v) = f lam ay_max(v) - v^2 k
+            mid = 0.5 * (lo + hi)
+            ok = ff * lam(mid, cc, qq) * envelope.ay_max(mid) >= mid * mid * kk
             lo = np.where(ok, mid, lo)
             hi = np.where(ok, hi, mid)
         out[need] = lo
@@ -340,8 +380,11 @@ def speed_profile(track, envelope: GGVEnvelope, limits: DriverLimits, *,
     n = len(kappa)
     ds = float(track.ds)
     fc = _corner_fraction(kappa, limits)
-    v_apex = apex_speeds(envelope, kappa, limits)
+    cos_g, kv = vertical_load_factor(track)
+    v_apex = apex_speeds(envelope, kappa, limits, cos_g, kv)
     g_sin = (GRAVITY * np.sin(np.arctan(grade))).tolist()
+    cgl = cos_g.tolist()
+    kvl = (kv / GRAVITY).tolist()
     kap = np.abs(kappa).tolist()
     fcl = fc.tolist()
     fd, fb = limits.drive, limits.brake
@@ -369,11 +412,12 @@ def speed_profile(track, envelope: GGVEnvelope, limits: DriverLimits, *,
         return t[j] + (t[j + 1] - t[j]) * w
 
     def accel(i):
-        k, f, gs = kap[i], fcl[i], g_sin[i]
+        k, f, gs, cg, qv = kap[i], fcl[i], g_sin[i], cgl[i], kvl[i]
 
         def a(v):
             j, w = lookup(v)
-            aym = lerp(ay_t, j, w)
+            lam = cg + v * v * qv
+            aym = lerp(ay_t, j, w) * (lam if lam > MIN_LOAD_FACTOR else MIN_LOAD_FACTOR)
             e = (v * v * k / f) / aym if aym > 0.0 else 1.0
             el = math.sqrt(1.0 - e * e) if e < 1.0 else 0.0
             a0 = (min(lerp(fe_t, j, w), lerp(fdt_t, j, w)) - lerp(fr_t, j, w)) / m
@@ -381,11 +425,12 @@ def speed_profile(track, envelope: GGVEnvelope, limits: DriverLimits, *,
         return a
 
     def decel(i):
-        k, f, gs = kap[i], fcl[i], g_sin[i]
+        k, f, gs, cg, qv = kap[i], fcl[i], g_sin[i], cgl[i], kvl[i]
 
         def a(v):
             j, w = lookup(v)
-            aym = lerp(ay_t, j, w)
+            lam = cg + v * v * qv
+            aym = lerp(ay_t, j, w) * (lam if lam > MIN_LOAD_FACTOR else MIN_LOAD_FACTOR)
             e = (v * v * k / f) / aym if aym > 0.0 else 1.0
             el = math.sqrt(1.0 - e * e) if e < 1.0 else 0.0
             fx = min(lerp(fbt_t, j, w), lerp(fbty_t, j, w))

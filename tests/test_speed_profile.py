@@ -179,7 +179,7 @@ def stadium(radius_m=25.0, straight_m=800.0, grade_on_straight=0.0):
     k = np.concatenate([np.full(arc, 1 / radius_m), np.zeros(ns), np.full(arc, 1 / radius_m),
                         np.zeros(ns)])
     g = np.zeros_like(k)
-    g[arc:arc + ns] = grade_on_straight
+    g[arc + 30:arc + ns - 30] = grade_on_straight   # away from the hairpins (vertical curvature)
     return track_from_curvature(k, g, ds=ds), arc, ns
 
 
@@ -232,8 +232,8 @@ def test_limit_fractions_scale_lateral_acceleration_per_side(env):
 
 
 def test_uphill_reduces_exit_speed_by_expected_amount(env):
-    """5 % up the straight: v(s) solves v dv/ds = f_d a(v) - g sin(atan 0.05); the loss against
-    the flat straight matches the two integrations."""
+    """5 % up the straight (from 30 m after the hairpin): v(s) solves v dv/ds = f_d a(v) -
+    g sin(atan grade(s)); the loss against the flat straight matches the two integrations."""
     lim = DriverLimits(drive=0.9, brake=0.85, corner_left=0.97, corner_right=0.97)
     flat, i0, _ = stadium()
     hill, _, _ = stadium(grade_on_straight=0.05)
@@ -242,15 +242,40 @@ def test_uphill_reduces_exit_speed_by_expected_amount(env):
     gs = GRAVITY * math.sin(math.atan(0.05))
     x_end = 250.0
     out = []
+    x_hill = 30.0 * flat.ds
     for g_ in (0.0, gs):
-        sol = solve_ivp(lambda x, y: [(lim.drive * env.ax_drive(y[0]) - g_) / y[0]],
-                        (0.0, x_end), [v_flat[i0]], rtol=1e-9, atol=1e-9)
+        sol = solve_ivp(lambda x, y: [(lim.drive * env.ax_drive(y[0])
+                                       - (g_ if x >= x_hill else 0.0)) / y[0]],
+                        (0.0, x_end), [v_flat[i0]], rtol=1e-9, atol=1e-9, max_step=0.5)
         out.append(sol.y[0, -1])
     j = i0 + int(round(x_end / flat.ds))
     assert v_flat[j] == pytest.approx(out[0], rel=2e-3)
     assert v_hill[j] == pytest.approx(out[1], rel=2e-3)
     assert v_flat[j] - v_hill[j] == pytest.approx(out[0] - out[1], rel=0.03)
-    assert out[0] - out[1] > 1.0        # a real effect: over 1 m/s after 250 m
+    assert out[0] - out[1] > 0.8        # a real effect: about 1 m/s after 250 m
+
+
+def test_crest_lowers_the_apex_speed_by_the_load_factor(env):
+    """A 100 m-radius left circle over a crest of vertical curvature -1/800 1/m: the apex speed
+    solves v^2/R = lam(v) ay_max(v) with lam = cos(atan(grade)) + v^2 k_v / g."""
+    from lmp2drake.speed_profile import vertical_load_factor
+
+    R, n = 100.0, 628
+    ds = 2 * math.pi * R / n
+    x = np.arange(n) * ds
+    tr_flat = track_from_curvature(np.full(n, 1 / R), ds=ds)
+    # a periodic grade whose derivative is -1/800 at the top (x = 0)
+    amp = (n * ds / (2 * math.pi)) / 800.0
+    grade = amp * np.cos(2 * math.pi * x / (n * ds) + math.pi / 2)
+    tr = track_from_curvature(np.full(n, 1 / R), grade, ds=ds)
+    _, v = speed_profile(tr, env, FULL)
+    cg, kv = vertical_load_factor(tr)
+    i = int(np.argmin(kv))
+    vi = v[i]
+    lam = cg[i] + vi * vi * kv[i] / GRAVITY
+    assert kv[i] == pytest.approx(-1 / 800.0, rel=0.01)
+    assert vi * vi / R == pytest.approx(lam * env.ay_max(vi), rel=1e-3)   # the lowest apex
+    assert v[i] < speed_profile(tr_flat, env, FULL)[1][i] * 0.97
 
 
 def test_v_start_sets_the_forward_pass_origin(env):
