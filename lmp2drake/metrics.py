@@ -7,6 +7,21 @@ import numpy as np
 import pandas as pd
 
 G = 9.81  # m/s^2, for reporting accelerations in g
+# Peak accelerations are read from the accelerometer channels low-passed at 2 Hz (zero-phase
+# Butterworth, 2nd order), as logged accelerations are smoothed before anyone reads a peak
+# off them; the dissertation's tyre data used the same 2 Hz filter (section 3.3).
+PEAK_FILTER_HZ = 2.0
+
+
+def lowpass(x, rate_hz: float, cutoff_hz: float = PEAK_FILTER_HZ) -> np.ndarray:
+    """Zero-phase 2nd-order Butterworth low-pass of a uniformly sampled channel."""
+    from scipy.signal import butter, filtfilt
+
+    x = np.asarray(x, float)
+    if x.size < 16 or cutoff_hz >= 0.5 * rate_hz:
+        return x
+    b, a = butter(2, cutoff_hz / (0.5 * rate_hz))
+    return filtfilt(b, a, x)
 
 
 def rms(x) -> float:
@@ -15,13 +30,15 @@ def rms(x) -> float:
 
 
 def lap_summary(df: pd.DataFrame) -> dict:
-    """The summary figures of a lap (units in the key names)."""
+    """The summary figures of a lap (units in the key names); peaks of ax/ay are 2 Hz low-passed."""
     if len(df) == 0:
         return {}
     pitch = np.degrees(df["pitch_rad"].to_numpy())
     roll = np.degrees(df["roll_rad"].to_numpy())
-    ax = df["ax_mps2"].to_numpy() / G
-    ay = df["ay_mps2"].to_numpy() / G
+    t = df["time_s"].to_numpy()
+    rate = (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else 100.0
+    ax = lowpass(df["ax_mps2"].to_numpy(), rate) / G
+    ay = lowpass(df["ay_mps2"].to_numpy(), rate) / G
     v = df["speed_mps"].to_numpy() * 3.6
     return {
         "distance_m": float(df["distance_m"].iloc[-1] - df["distance_m"].iloc[0]),
