@@ -29,6 +29,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from .errors import InputError
+from .jit import njit
 
 _SIGNED = {"allow_negative": True}
 _EXP_MAX = 700.0  # math.exp overflows past ~709; the sigmoids are saturated long before
@@ -62,6 +63,19 @@ class AeroParams:
                 raise InputError(f"{source}: {key}: expected a finite number, found {value!r}")
 
 
+# Layout of :func:`aero_array` (the parameters as the compiled functions take them).
+AERO_RHO, AERO_LIFT_AREA, AERO_CL_SCALE, AERO_CD_SCALE, AERO_COP_X, AERO_COP_Z, AERO_COP_H = range(7)
+AERO_SIZE = 7
+
+
+def aero_array(params: AeroParams) -> np.ndarray:
+    """``params`` as the float vector of the compiled aero functions (layout ``AERO_*``)."""
+    return np.array([params.air_density_kg_m3, params.lift_area_m2, params.cl_scale,
+                     params.cd_scale, params.cop_reference_x_m, params.cop_reference_z_m,
+                     params.cop_height_above_reference_m], dtype=float)
+
+
+@njit
 def _logistic(x: float) -> float:
     """1 / (1 + exp(x)) without overflow."""
     if x > _EXP_MAX:
@@ -69,6 +83,7 @@ def _logistic(x: float) -> float:
     return 1.0 / (1.0 + math.exp(x))
 
 
+@njit
 def aero_coefficients(pitch_deg: float) -> tuple[float, float, float, float]:
     """(frontal area m^2, Cd, Cl, Cp shift m, positive rearward) at pitch ``alpha_p`` (deg, nose up +).
 
@@ -88,6 +103,41 @@ def pitch_deg_from_pitch_y(pitch_y_rad: float) -> float:
     return -math.degrees(pitch_y_rad)
 
 
+@njit
+def aero_loads_p(p, v_air_x_mps, v_air_y_mps, pitch_deg):
+    """:func:`aero_loads` with the parameters as :func:`aero_array` (compiled)."""
+    area, cd, cl, cp = aero_coefficients(pitch_deg)
+    q = 0.5 * p[AERO_RHO] * (v_air_x_mps * v_air_x_mps + v_air_y_mps * v_air_y_mps)
+    drag = q * cd * p[AERO_CD_SCALE] * area
+    downforce = q * cl * p[AERO_CL_SCALE] * p[AERO_LIFT_AREA]
+    return drag, downforce, p[AERO_COP_X] - cp
+
+
+@njit
+def aero_wrench_p(p, v_air_x_mps, v_air_y_mps, pitch_deg):
+    """:func:`aero_wrench` with the parameters as :func:`aero_array` (compiled)."""
+    drag, downforce, cop_x = aero_loads_p(p, v_air_x_mps, v_air_y_mps, pitch_deg)
+    speed = math.hypot(v_air_x_mps, v_air_y_mps)
+    if speed > 0.0:
+        fx = -drag * v_air_x_mps / speed
+        fy = -drag * v_air_y_mps / speed
+    else:
+        fx = fy = 0.0
+    fz = -downforce
+    dx = cop_x - p[AERO_COP_X]
+    dz = p[AERO_COP_H]
+    # r x F with r = (dx, 0, dz)
+    return (-dz * fy, dz * fx - dx * fz, dx * fy, fx, fy, fz)
+
+
+@njit
+def relative_air_velocity_xy(vx_W, vy_W, wind_speed_mps, wind_from_deg):
+    """:func:`relative_air_velocity` on two floats (compiled)."""
+    a = math.radians(wind_from_deg)
+    # The wind blows towards -(cos a, sin a); the air-relative velocity is v_car - v_wind.
+    return (vx_W + wind_speed_mps * math.cos(a), vy_W + wind_speed_mps * math.sin(a))
+
+
 def aero_loads(params: AeroParams, v_air_x_mps: float, v_air_y_mps: float,
                pitch_deg: float) -> tuple[float, float, float]:
     """(drag N >= 0, downforce N >= 0, CoP x in V m) for the car's velocity through the air.
@@ -95,11 +145,8 @@ def aero_loads(params: AeroParams, v_air_x_mps: float, v_air_y_mps: float,
     ``v_air_*`` is the chassis velocity relative to the air, in V (m/s); the dynamic pressure
     uses its full magnitude. ``pitch_deg`` is alpha_p (deg, nose up +).
     """
-    area, cd, cl, cp = aero_coefficients(pitch_deg)
-    q = 0.5 * params.air_density_kg_m3 * (v_air_x_mps * v_air_x_mps + v_air_y_mps * v_air_y_mps)
-    drag = q * cd * params.cd_scale * area
-    downforce = q * cl * params.cl_scale * params.lift_area_m2
-    return drag, downforce, params.cop_reference_x_m - cp
+    return aero_loads_p(aero_array(params), float(v_air_x_mps), float(v_air_y_mps),
+                        float(pitch_deg))
 
 
 def aero_wrench(params: AeroParams, v_air_x_mps: float, v_air_y_mps: float,
@@ -109,18 +156,8 @@ def aero_wrench(params: AeroParams, v_air_x_mps: float, v_air_y_mps: float,
     Returns ``(Mx, My, Mz, Fx, Fy, Fz)`` in N m and N. Drag opposes the air-relative velocity
     in the x-y plane; downforce is -z. ``My`` is about +y_V (positive pushes the nose down).
     """
-    drag, downforce, cop_x = aero_loads(params, v_air_x_mps, v_air_y_mps, pitch_deg)
-    speed = math.hypot(v_air_x_mps, v_air_y_mps)
-    if speed > 0.0:
-        fx = -drag * v_air_x_mps / speed
-        fy = -drag * v_air_y_mps / speed
-    else:
-        fx = fy = 0.0
-    fz = -downforce
-    dx = cop_x - params.cop_reference_x_m
-    dz = params.cop_height_above_reference_m
-    # r x F with r = (dx, 0, dz)
-    return (-dz * fy, dz * fx - dx * fz, dx * fy, fx, fy, fz)
+    return aero_wrench_p(aero_array(params), float(v_air_x_mps), float(v_air_y_mps),
+                         float(pitch_deg))
 
 
 def relative_air_velocity(v_W: tuple[float, float], wind_speed_mps: float,
@@ -130,9 +167,8 @@ def relative_air_velocity(v_W: tuple[float, float], wind_speed_mps: float,
     ``wind_from_deg`` is the direction the wind blows FROM, measured counter-clockwise from
     +x_W (deg). A compass bearing must first be rotated by the track's heading offset.
     """
-    a = math.radians(wind_from_deg)
-    # The wind blows towards -(cos a, sin a); the air-relative velocity is v_car - v_wind.
-    return (v_W[0] + wind_speed_mps * math.cos(a), v_W[1] + wind_speed_mps * math.sin(a))
+    return relative_air_velocity_xy(float(v_W[0]), float(v_W[1]), float(wind_speed_mps),
+                                    float(wind_from_deg))
 
 
 def world_to_vehicle_xy(v_W: tuple[float, float], yaw_rad: float) -> tuple[float, float]:

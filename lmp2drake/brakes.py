@@ -23,9 +23,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from .errors import InputError
+from .jit import njit
 
 
 @dataclass
@@ -51,23 +54,56 @@ class BrakeParams:
                              f"found {self.spin_scale_radps}")
 
 
+# Layout of :func:`brake_array` (the parameters as the compiled functions take them).
+BRAKE_MAX_FRONT, BRAKE_MAX_REAR, BRAKE_BALANCE, BRAKE_SPIN_SCALE = range(4)
+BRAKE_SIZE = 4
+
+
+def brake_array(params: BrakeParams) -> np.ndarray:
+    """``params`` as the float vector of the compiled brake functions (layout ``BRAKE_*``)."""
+    return np.array([params.max_front_torque_Nm, params.max_rear_torque_Nm, params.front_balance,
+                     params.spin_scale_radps], dtype=float)
+
+
+@njit
+def full_command_torques_p(p):
+    """:func:`full_command_torques` with the parameters as :func:`brake_array` (compiled)."""
+    b = p[BRAKE_BALANCE]
+    total = math.inf
+    if b > 0.0:
+        total = 2.0 * p[BRAKE_MAX_FRONT] / b
+    if b < 1.0:
+        rear_cap = 2.0 * p[BRAKE_MAX_REAR] / (1.0 - b)
+        if rear_cap < total:
+            total = rear_cap
+    return 0.5 * b * total, 0.5 * (1.0 - b) * total
+
+
+@njit
+def commanded_torques_p(p, command):
+    """:func:`commanded_torques` with the parameters as :func:`brake_array` (compiled)."""
+    c = min(max(command, 0.0), 1.0)
+    front, rear = full_command_torques_p(p)
+    return c * front, c * rear
+
+
+@njit
+def brake_torques_p(p, command, w0, w1, w2, w3):
+    """:func:`brake_torques` with the parameters as :func:`brake_array` (compiled)."""
+    front, rear = commanded_torques_p(p, command)
+    s = p[BRAKE_SPIN_SCALE]
+    return (-front * math.tanh(w0 / s), -front * math.tanh(w1 / s),
+            -rear * math.tanh(w2 / s), -rear * math.tanh(w3 / s))
+
+
 def full_command_torques(params: BrakeParams) -> tuple[float, float]:
     """(front, rear) per-wheel brake torque magnitudes (N m) at command 1."""
-    b = params.front_balance
-    caps = []
-    if b > 0.0:
-        caps.append(2.0 * params.max_front_torque_Nm / b)
-    if b < 1.0:
-        caps.append(2.0 * params.max_rear_torque_Nm / (1.0 - b))
-    total = min(caps)
-    return 0.5 * b * total, 0.5 * (1.0 - b) * total
+    return full_command_torques_p(brake_array(params))
 
 
 def commanded_torques(params: BrakeParams, command: float) -> tuple[float, float]:
     """(front, rear) per-wheel torque magnitudes (N m) for a command 0..1 (clipped: pedal travel)."""
-    c = min(max(command, 0.0), 1.0)
-    front, rear = full_command_torques(params)
-    return c * front, c * rear
+    return commanded_torques_p(brake_array(params), float(command))
 
 
 def brake_torques(params: BrakeParams, command: float,
@@ -76,11 +112,9 @@ def brake_torques(params: BrakeParams, command: float,
 
     Smooth in ``omega``: ``-T tanh(omega / spin_scale)``; exactly zero at zero spin.
     """
-    front, rear = commanded_torques(params, command)
-    s = params.spin_scale_radps
     w0, w1, w2, w3 = omegas_radps
-    return (-front * math.tanh(w0 / s), -front * math.tanh(w1 / s),
-            -rear * math.tanh(w2 / s), -rear * math.tanh(w3 / s))
+    return brake_torques_p(brake_array(params), float(command), float(w0), float(w1), float(w2),
+                           float(w3))
 
 
 def brake_torques_implicit(params: BrakeParams, command: float,

@@ -11,7 +11,6 @@ z up) in :mod:`lmp2drake.plant`.
 """
 from __future__ import annotations
 
-import bisect
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path

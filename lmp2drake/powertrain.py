@@ -18,14 +18,16 @@ the car forward when the wheel rolls forward with positive ``omega``); corner or
 """
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, EventStatus, LeafSystem
 
 from .errors import InputError
+from .jit import bisect_right, njit
 
 RPM_PER_RADPS = 60.0 / (2.0 * math.pi)
 
@@ -110,6 +112,30 @@ class PowertrainParams:
         return len(self.gear_ratios)
 
 
+# Layout of :func:`powertrain_array` (the parameters as the compiled functions take them):
+# fixed fields, then the torque curve (n rpm values, n N m values) and the gear ratios.
+(PT_IDLE, PT_IDLE_BAND, PT_REV_LIMIT, PT_REV_BAND, PT_BRAKE0, PT_BRAKE_K, PT_FINAL, PT_ETA,
+ PT_DIFF, PT_LSD_PRELOAD, PT_LSD_DRIVE, PT_LSD_COAST, PT_DIFF_SLIP, PT_SPOOL_DAMPING,
+ PT_N_CURVE, PT_N_GEARS) = range(16)
+PT_CURVE = 16
+DIFF_OPEN, DIFF_SPOOL, DIFF_LSD = 0, 1, 2
+_DIFF_CODE = {"open": DIFF_OPEN, "spool": DIFF_SPOOL, "lsd": DIFF_LSD}
+
+
+def powertrain_array(params: PowertrainParams) -> np.ndarray:
+    """``params`` as the float vector of the compiled powertrain functions (layout ``PT_*``)."""
+    head = [params.idle_rpm, params.idle_engage_band_rpm, params.rev_limit_rpm,
+            params.rev_limit_band_rpm, params.engine_brake_Nm, params.engine_brake_Nm_per_krpm,
+            params.final_drive_ratio, params.drivetrain_efficiency,
+            _DIFF_CODE.get(params.differential, DIFF_LSD), params.lsd_preload_Nm,
+            params.lsd_locking_drive, params.lsd_locking_coast, params.diff_slip_scale_radps,
+            params.spool_damping_Nm_s_per_rad, len(params.torque_curve_rpm),
+            len(params.gear_ratios)]
+    return np.array(head + list(params.torque_curve_rpm) + list(params.torque_curve_Nm)
+                    + list(params.gear_ratios), dtype=float)
+
+
+@njit
 def _smoothstep(x: float) -> float:
     """C1 step: 0 for x <= 0, 1 for x >= 1."""
     if x <= 0.0:
@@ -119,25 +145,106 @@ def _smoothstep(x: float) -> float:
     return x * x * (3.0 - 2.0 * x)
 
 
-def full_throttle_torque(params: PowertrainParams, rpm: float) -> float:
-    """Dyno-style full-throttle crank torque (N m) at ``rpm``, linear between curve points."""
-    xs, ys = params.torque_curve_rpm, params.torque_curve_Nm
+@njit
+def full_throttle_torque_p(p, rpm):
+    """:func:`full_throttle_torque` on :func:`powertrain_array` (compiled)."""
+    n = int(p[PT_N_CURVE])
+    xs = p[PT_CURVE:PT_CURVE + n]
+    ys = p[PT_CURVE + n:PT_CURVE + 2 * n]
     if rpm <= xs[0]:
         return ys[0]
-    if rpm >= xs[-1]:
-        return ys[-1]
-    i = bisect.bisect_right(xs, rpm) - 1
+    if rpm >= xs[n - 1]:
+        return ys[n - 1]
+    i = bisect_right(xs, rpm) - 1
     return ys[i] + (ys[i + 1] - ys[i]) * (rpm - xs[i]) / (xs[i + 1] - xs[i])
+
+
+@njit
+def rev_limit_factor_p(p, rpm):
+    """:func:`rev_limit_factor` on :func:`powertrain_array` (compiled)."""
+    return _smoothstep((p[PT_REV_LIMIT] - rpm) / p[PT_REV_BAND])
+
+
+@njit
+def engine_friction_torque_p(p, rpm):
+    """:func:`engine_friction_torque` on :func:`powertrain_array` (compiled)."""
+    return p[PT_BRAKE0] + p[PT_BRAKE_K] * max(rpm, 0.0) * 1e-3
+
+
+@njit
+def engine_torque_p(p, rpm, throttle):
+    """:func:`engine_torque` on :func:`powertrain_array` (compiled)."""
+    thr = min(max(throttle, 0.0), 1.0) * rev_limit_factor_p(p, rpm)
+    return thr * full_throttle_torque_p(p, rpm) - (1.0 - thr) * engine_friction_torque_p(p, rpm)
+
+
+@njit
+def overall_ratio_p(p, gear):
+    """:func:`overall_ratio` on :func:`powertrain_array` (compiled)."""
+    n = int(p[PT_N_CURVE])
+    ng = int(p[PT_N_GEARS])
+    ratios = p[PT_CURVE + 2 * n:PT_CURVE + 2 * n + ng]
+    return p[PT_FINAL] / ratios[gear - 1]
+
+
+@njit
+def kinematic_engine_rpm_p(p, wheel_omega_radps, gear):
+    """:func:`kinematic_engine_rpm` on :func:`powertrain_array` (compiled)."""
+    return wheel_omega_radps * overall_ratio_p(p, gear) * RPM_PER_RADPS
+
+
+@njit
+def engine_rpm_p(p, wheel_omega_radps, gear):
+    """:func:`engine_rpm` on :func:`powertrain_array` (compiled)."""
+    return max(kinematic_engine_rpm_p(p, wheel_omega_radps, gear), p[PT_IDLE])
+
+
+@njit
+def wheel_drive_torque_p(p, throttle, wheel_omega_radps, gear, drive_cut):
+    """:func:`wheel_drive_torque` on :func:`powertrain_array` (compiled)."""
+    if drive_cut:
+        return 0.0
+    rpm_kin = kinematic_engine_rpm_p(p, wheel_omega_radps, gear)
+    rpm = max(rpm_kin, p[PT_IDLE])
+    thr = min(max(throttle, 0.0), 1.0) * rev_limit_factor_p(p, rpm)
+    engage = _smoothstep((rpm_kin - p[PT_IDLE]) / p[PT_IDLE_BAND])
+    crank = (thr * full_throttle_torque_p(p, rpm)
+             - (1.0 - thr) * engage * engine_friction_torque_p(p, rpm))
+    g = overall_ratio_p(p, gear)
+    eta = p[PT_ETA]
+    return crank * g * eta if crank >= 0.0 else crank * g / eta
+
+
+@njit
+def differential_split_p(p, total_torque_Nm, omega_rl_radps, omega_rr_radps):
+    """:func:`differential_split` on :func:`powertrain_array` (compiled)."""
+    half = 0.5 * total_torque_Nm
+    kind = int(p[PT_DIFF])
+    if kind == DIFF_OPEN:
+        return half, half
+    dw = omega_rl_radps - omega_rr_radps
+    if kind == DIFF_SPOOL:
+        friction = p[PT_SPOOL_DAMPING] * dw
+    else:
+        locking = p[PT_LSD_DRIVE] if total_torque_Nm >= 0.0 else p[PT_LSD_COAST]
+        cap = p[PT_LSD_PRELOAD] + locking * abs(total_torque_Nm)
+        friction = cap * math.tanh(dw / p[PT_DIFF_SLIP])
+    return half - 0.5 * friction, half + 0.5 * friction
+
+
+def full_throttle_torque(params: PowertrainParams, rpm: float) -> float:
+    """Dyno-style full-throttle crank torque (N m) at ``rpm``, linear between curve points."""
+    return full_throttle_torque_p(powertrain_array(params), float(rpm))
 
 
 def rev_limit_factor(params: PowertrainParams, rpm: float) -> float:
     """Fraction of the fuelled torque the limiter allows: 1 below the band, 0 at the limit."""
-    return _smoothstep((params.rev_limit_rpm - rpm) / params.rev_limit_band_rpm)
+    return rev_limit_factor_p(powertrain_array(params), float(rpm))
 
 
 def engine_friction_torque(params: PowertrainParams, rpm: float) -> float:
     """Closed-throttle (motoring) torque magnitude (N m, >= 0) at ``rpm``."""
-    return params.engine_brake_Nm + params.engine_brake_Nm_per_krpm * max(rpm, 0.0) * 1e-3
+    return engine_friction_torque_p(powertrain_array(params), float(rpm))
 
 
 def engine_torque(params: PowertrainParams, rpm: float, throttle: float) -> float:
@@ -146,23 +253,22 @@ def engine_torque(params: PowertrainParams, rpm: float, throttle: float) -> floa
     ``T = f thr T_wot(rpm) - (1 - f thr) T_fric(rpm)`` with ``f`` the smooth rev-limit factor,
     so above the limit the engine only brakes (fuel cut).
     """
-    thr = min(max(throttle, 0.0), 1.0) * rev_limit_factor(params, rpm)
-    return thr * full_throttle_torque(params, rpm) - (1.0 - thr) * engine_friction_torque(params, rpm)
+    return engine_torque_p(powertrain_array(params), float(rpm), float(throttle))
 
 
 def overall_ratio(params: PowertrainParams, gear: int) -> float:
     """Crank-to-axle torque multiplication ``final_drive / ratio`` (= engine/wheel speed)."""
-    return params.final_drive_ratio / params.gear_ratios[gear - 1]
+    return overall_ratio_p(powertrain_array(params), int(gear))
 
 
 def kinematic_engine_rpm(params: PowertrainParams, wheel_omega_radps: float, gear: int) -> float:
     """Engine speed (rpm) if the clutch were locked, from the rear axle speed (rad/s)."""
-    return wheel_omega_radps * overall_ratio(params, gear) * RPM_PER_RADPS
+    return kinematic_engine_rpm_p(powertrain_array(params), float(wheel_omega_radps), int(gear))
 
 
 def engine_rpm(params: PowertrainParams, wheel_omega_radps: float, gear: int) -> float:
     """Engine speed (rpm): the axle speed through gear and diff, held at idle by the clutch."""
-    return max(kinematic_engine_rpm(params, wheel_omega_radps, gear), params.idle_rpm)
+    return engine_rpm_p(powertrain_array(params), float(wheel_omega_radps), int(gear))
 
 
 def wheel_drive_torque(params: PowertrainParams, throttle: float, wheel_omega_radps: float,
@@ -174,16 +280,8 @@ def wheel_drive_torque(params: PowertrainParams, throttle: float, wheel_omega_ra
     ``idle..idle+band`` so a car at rest feels none. Losses: ``eta`` when driving, ``1/eta``
     when the wheels drive the engine. During a shift (``drive_cut``) the torque is zero.
     """
-    if drive_cut:
-        return 0.0
-    rpm_kin = kinematic_engine_rpm(params, wheel_omega_radps, gear)
-    rpm = max(rpm_kin, params.idle_rpm)
-    thr = min(max(throttle, 0.0), 1.0) * rev_limit_factor(params, rpm)
-    engage = _smoothstep((rpm_kin - params.idle_rpm) / params.idle_engage_band_rpm)
-    crank = thr * full_throttle_torque(params, rpm) - (1.0 - thr) * engage * engine_friction_torque(params, rpm)
-    g = overall_ratio(params, gear)
-    eta = params.drivetrain_efficiency
-    return crank * g * eta if crank >= 0.0 else crank * g / eta
+    return wheel_drive_torque_p(powertrain_array(params), float(throttle),
+                                float(wheel_omega_radps), int(gear), bool(drive_cut))
 
 
 def differential_split(params: PowertrainParams, total_torque_Nm: float, omega_rl_radps: float,
@@ -195,18 +293,8 @@ def differential_split(params: PowertrainParams, total_torque_Nm: float, omega_r
     ``spool``: a stiff viscous coupling ``c dw`` stands in for the rigid axle. The sum is
     always ``total_torque_Nm``.
     """
-    half = 0.5 * total_torque_Nm
-    kind = params.differential
-    if kind == "open":
-        return half, half
-    dw = omega_rl_radps - omega_rr_radps
-    if kind == "spool":
-        friction = params.spool_damping_Nm_s_per_rad * dw
-    else:
-        locking = params.lsd_locking_drive if total_torque_Nm >= 0.0 else params.lsd_locking_coast
-        cap = params.lsd_preload_Nm + locking * abs(total_torque_Nm)
-        friction = cap * math.tanh(dw / params.diff_slip_scale_radps)
-    return half - 0.5 * friction, half + 0.5 * friction
+    return differential_split_p(powertrain_array(params), float(total_torque_Nm),
+                                float(omega_rl_radps), float(omega_rr_radps))
 
 
 def gear_speed_at_limit_kph(params: PowertrainParams, radius_m: float | None = None) -> list[float]:

@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .jit import njit
+from .track import project_point, walk_polyline
 
 # golden car, per unit sprung mass (Sayers 1995): k1 = kt/ms, k2 = ks/ms, mu = mu/ms, c = cs/ms
 GOLDEN_K1 = 653.0      # 1/s^2
@@ -227,6 +229,80 @@ def read_profile(path: str | Path):
 # ----------------------------------------------------------------------------------------
 # The road
 # ----------------------------------------------------------------------------------------
+# Layout of the float parameter vector of the compiled road lookup (``Road.kernel_data()[0]``).
+ROAD_FLAT, ROAD_GRID, ROAD_EXTERNAL = 0, 1, 2
+(R_KIND, R_Z0, R_GX0, R_GY0, R_INV_CELL, R_NX, R_NY, R_N0, R_INV_DN, R_INV_DX, R_IMAX, R_VMAX,
+ R_DS, R_LENGTH) = range(14)
+R_EXT = 14      # 4 x (z, nx, ny, nz) per corner, for ROAD_EXTERNAL (filled by the caller)
+R_SIZE = R_EXT + 16
+
+
+def flat_road_kernel_data(z0_m: float):
+    """:meth:`Road.kernel_data` of a horizontal plane at ``z0_m``."""
+    rf = np.zeros(R_SIZE)
+    rf[R_KIND] = ROAD_FLAT
+    rf[R_Z0] = z0_m
+    return rf, np.full((1, 1), -1, np.int32), np.zeros((2, 2)), np.zeros((6, 1))
+
+
+@njit
+def road_project(x, y, s_hint, use_hint, rf, cells, seg):
+    """(ok, s, n) of world (x, y): the cell table (no hint) or the track projection."""
+    if not use_hint:
+        ix = (x - rf[R_GX0]) * rf[R_INV_CELL]
+        iy = (y - rf[R_GY0]) * rf[R_INV_CELL]
+        if 0.0 <= ix < rf[R_NX] and 0.0 <= iy < rf[R_NY]:
+            k = cells[int(ix), int(iy)]
+            if k >= 0:
+                ok, s, n = walk_polyline(k, x, y, seg, rf[R_DS], rf[R_LENGTH])
+                if ok:
+                    return ok, s, n
+    return project_point(x, y, s_hint, use_hint, seg, rf[R_DS], rf[R_LENGTH])
+
+
+@njit
+def road_height_normal(x, y, s_hint, use_hint, rf, cells, lanes, seg):
+    """(z, nx, ny, nz) at world (x, y): the one implementation of :meth:`Road.height_and_normal`.
+
+    ``rf, cells, lanes, seg`` = :meth:`Road.kernel_data` (or :func:`flat_road_kernel_data`).
+    Bilinear in (s, n) on the lane grid; the normal from the surface gradient along the
+    centreline segment under the point (lateral slope 0 where n is clamped to the grid).
+    """
+    if rf[R_KIND] == ROAD_FLAT:
+        return rf[R_Z0], 0.0, 0.0, 1.0
+    ok, s, n = road_project(x, y, s_hint, use_hint, rf, cells, seg)
+    if not ok:
+        raise ValueError("road: the point could not be projected onto the track centreline")
+    imax = int(rf[R_IMAX])
+    vmax = rf[R_VMAX]
+    u = s * rf[R_INV_DX]
+    i = int(u)
+    if i >= imax:
+        u -= imax
+        i = int(u)
+    fu = u - i
+    v = (n - rf[R_N0]) * rf[R_INV_DN]
+    clamped = v < 0.0 or v > vmax
+    v = 0.0 if v < 0.0 else (vmax if v > vmax else v)
+    j = int(v)
+    fv = v - j
+    z00, z01, z10, z11 = lanes[j, i], lanes[j, i + 1], lanes[j + 1, i], lanes[j + 1, i + 1]
+    a = z00 + fu * (z01 - z00)
+    b = z10 + fu * (z11 - z10)
+    z = a + fv * (b - a)
+    dzds = ((1.0 - fv) * (z01 - z00) + fv * (z11 - z10)) * rf[R_INV_DX]
+    dzdn = 0.0 if clamped else (b - a) * rf[R_INV_DN]
+    k = int(s * (1.0 / rf[R_DS]))
+    if k >= seg.shape[1]:
+        k = 0
+    inv = seg[5, k]
+    tx, ty = seg[2, k] * inv, seg[3, k] * inv
+    gx = dzds * tx - dzdn * ty
+    gy = dzds * ty + dzdn * tx
+    r = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+    return z, -gx * r, -gy * r, r
+
+
 class Road:
     """Height and normal of the road surface at world (x, y) or track (s, n) points.
 
@@ -245,6 +321,7 @@ class Road:
         self.iri_m_per_km = iri_m_per_km
         self._flat = track is None
         if self._flat:
+            self._kernel = flat_road_kernel_data(0.0)
             return
         self.lanes_z = np.asarray(lanes_z, float)                  # (n_lanes, N_s + 1)
         self.lane_n = n0 + dn * np.arange(self.lanes_z.shape[0])
@@ -310,23 +387,30 @@ class Road:
         X, Y = np.meshgrid(cx, cy, indexing="ij")
         d, idx = cKDTree(np.column_stack([t.x, t.y])).query(np.column_stack([X.ravel(), Y.ravel()]))
         idx = np.where(d < reach, idx, -1).reshape(nx, ny).astype(np.int32)
-        self._cells = [array("i", r) for r in idx]
         self._nx, self._ny = nx, ny
         self._inv_cell = 1.0 / LOOKUP_CELL_M
+        rf = np.zeros(R_SIZE)
+        rf[R_KIND] = ROAD_GRID
+        rf[R_GX0], rf[R_GY0], rf[R_INV_CELL] = self._gx0, self._gy0, self._inv_cell
+        rf[R_NX], rf[R_NY] = nx, ny
+        rf[R_N0], rf[R_INV_DN], rf[R_INV_DX] = self._n0, self._inv_dn, self._inv_dx
+        rf[R_IMAX], rf[R_VMAX] = self._imax, self._vmax
+        rf[R_DS], rf[R_LENGTH] = t.ds, t.length
+        self._kernel = (rf, np.ascontiguousarray(idx), np.ascontiguousarray(self.lanes_z),
+                        t.kernel_segments)
+
+    def kernel_data(self):
+        """(floats, cell table, lanes, track segments): the arrays :func:`road_height_normal` reads."""
+        return self._kernel
 
     def project(self, x: float, y: float, s_hint: float | None = None) -> tuple[float, float]:
         """World (x, y) -> (s, n) in m (n positive left); uses the cell table when no hint."""
-        t = self.track
-        if s_hint is None:
-            ix = (x - self._gx0) * self._inv_cell
-            iy = (y - self._gy0) * self._inv_cell
-            if 0.0 <= ix < self._nx and 0.0 <= iy < self._ny:
-                k = self._cells[int(ix)][int(iy)]
-                if k >= 0:
-                    res = t._walk(k, x, y)
-                    if res is not None:
-                        return res
-        return t.project(float(x), float(y), s_hint)
+        if self._flat:
+            return self.track.project(float(x), float(y), s_hint)  # no track: AttributeError
+        rf, cells, _, seg = self._kernel
+        ok, s, n = road_project(float(x), float(y), 0.0 if s_hint is None else float(s_hint),
+                                s_hint is not None, rf, cells, seg)
+        return (s, n) if ok else None
 
     # --- queries ---------------------------------------------------------------------------
     def height_sn(self, s: float, n: float) -> float:
@@ -358,38 +442,9 @@ class Road:
 
     def height_and_normal(self, x: float, y: float, s_hint: float | None = None):
         """(z, nx, ny, nz): height (m) and unit upward surface normal in W at world (x, y)."""
-        if self._flat:
-            return 0.0, 0.0, 0.0, 1.0
-        t = self.track
-        s, n = self.project(x, y, s_hint)
-        u = s * self._inv_dx
-        i = int(u)
-        if i >= self._imax:
-            u -= self._imax
-            i = int(u)
-        fu = u - i
-        v = (n - self._n0) * self._inv_dn
-        clamped = v < 0.0 or v > self._vmax
-        v = 0.0 if v < 0.0 else (self._vmax if v > self._vmax else v)
-        j = int(v)
-        fv = v - j
-        r0 = self._rows[j]
-        r1 = self._rows[j + 1]
-        z00, z01, z10, z11 = r0[i], r0[i + 1], r1[i], r1[i + 1]
-        a = z00 + fu * (z01 - z00)
-        b = z10 + fu * (z11 - z10)
-        z = a + fv * (b - a)
-        dzds = ((1.0 - fv) * (z01 - z00) + fv * (z11 - z10)) * self._inv_dx
-        dzdn = 0.0 if clamped else (b - a) * self._inv_dn
-        k = int(s * t._inv_ds)
-        if k >= t._n:
-            k = 0
-        inv = t._pinvseg[k]
-        tx, ty = t._pex[k] * inv, t._pey[k] * inv
-        gx = dzds * tx - dzdn * ty
-        gy = dzds * ty + dzdn * tx
-        r = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
-        return z, -gx * r, -gy * r, r
+        rf, cells, lanes, seg = self._kernel
+        return road_height_normal(float(x), float(y), 0.0 if s_hint is None else float(s_hint),
+                                  s_hint is not None, rf, cells, lanes, seg)
 
     def height_sn_many(self, s, n) -> np.ndarray:
         """Vectorised :meth:`height_sn` (arrays in m)."""

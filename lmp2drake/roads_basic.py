@@ -2,9 +2,12 @@
 
 The full road (elevation and roughness from a track) lives in :mod:`lmp2drake.road`; any
 object with ``height_and_normal(x, y) -> (h, nx, ny, nz)`` (world frame, metres, unit
-normal) can drive the car force system.
+normal) can drive the car force system; roads with ``kernel_data()`` (:class:`FlatRoad`,
+:class:`lmp2drake.road.Road`) are evaluated inside its compiled kernel.
 """
 from __future__ import annotations
+
+from .road import flat_road_kernel_data, road_height_normal
 
 
 class FlatRoad:
@@ -13,5 +16,9 @@ class FlatRoad:
     def __init__(self, z0_m: float = 0.0):
         self.z0_m = float(z0_m)
 
+    def kernel_data(self):
+        """The arrays of the compiled road lookup (see :meth:`lmp2drake.road.Road.kernel_data`)."""
+        return flat_road_kernel_data(self.z0_m)
+
     def height_and_normal(self, x: float, y: float) -> tuple[float, float, float, float]:
-        return self.z0_m, 0.0, 0.0, 1.0
+        return road_height_normal(float(x), float(y), 0.0, False, *self.kernel_data())

@@ -23,6 +23,8 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
+from .jit import njit
+
 from .errors import InputError
 
 TRACKS_DIR = Path(__file__).resolve().parents[1] / "tracks"
@@ -316,6 +318,85 @@ class TrackPoint(NamedTuple):
     width_right: np.ndarray | float
 
 
+@njit
+def walk_polyline(k, x, y, seg, ds, length):
+    """(ok, s, n) of world (x, y) by walking the centreline polyline from segment ``k``.
+
+    ``seg`` is :attr:`Track.kernel_segments` (rows x, y, ex, ey, 1/|e|^2, 1/|e|); at most 64
+    steps, ``ok`` False when the walk does not settle. Compiled; the road kernel calls it.
+    """
+    px = seg[0]
+    py = seg[1]
+    ex = seg[2]
+    ey = seg[3]
+    inv2 = seg[4]
+    N = seg.shape[1]
+    last = 0
+    ok = False
+    t = 0.0
+    dx = 0.0
+    dy = 0.0
+    for _ in range(64):
+        dx = x - px[k]
+        dy = y - py[k]
+        t = (dx * ex[k] + dy * ey[k]) * inv2[k]
+        if t < 0.0:
+            if last == 1:            # convex side of a vertex: the vertex itself
+                t = 0.0
+                ok = True
+                break
+            k = k - 1 if k > 0 else N - 1
+            last = -1
+        elif t > 1.0:
+            if last == -1:
+                k = k + 1 if k < N - 1 else 0
+                t = 0.0
+                dx = x - px[k]
+                dy = y - py[k]
+                ok = True
+                break
+            k = k + 1 if k < N - 1 else 0
+            last = 1
+        else:
+            ok = True
+            break
+    if not ok:
+        return False, 0.0, 0.0
+    s = (k + t) * ds
+    return True, (s if s < length else s - length), (ex[k] * dy - ey[k] * dx) * seg[5, k]
+
+
+@njit
+def nearest_sample(x, y, seg):
+    """Index of the centreline sample nearest to (x, y) (exhaustive; ``seg`` as above)."""
+    px = seg[0]
+    py = seg[1]
+    best = np.inf
+    kb = 0
+    for k in range(seg.shape[1]):
+        dx = px[k] - x
+        dy = py[k] - y
+        d2 = dx * dx + dy * dy
+        if d2 < best:
+            best = d2
+            kb = k
+    return kb
+
+
+@njit
+def project_point(x, y, s_hint, use_hint, seg, ds, length):
+    """(ok, s, n): :meth:`Track.project` of one point (walk from the hint, else the nearest sample)."""
+    N = seg.shape[1]
+    if use_hint:
+        k = int((s_hint % length) * (1.0 / ds))
+        if k >= N:
+            k = 0
+        ok, s, n = walk_polyline(k, x, y, seg, ds, length)
+        if ok:
+            return ok, s, n
+    return walk_polyline(nearest_sample(x, y, seg), x, y, seg, ds, length)
+
+
 class Track:
     """A closed centreline sampled evenly (about 1 m) in the world frame W.
 
@@ -359,6 +440,9 @@ class Track:
         self._n = n
         self._inv_ds = 1.0 / self.ds
         self._kdtree = None
+        # the same segment data as one (6, N) array for the compiled projection (walk_polyline)
+        self.kernel_segments = np.ascontiguousarray(
+            np.vstack([self.x, self.y, ex, ey, 1.0 / seg2, 1.0 / np.sqrt(seg2)]))
 
     def __len__(self) -> int:
         return len(self.s)
@@ -389,54 +473,23 @@ class Track:
     # --- projection ----------------------------------------------------------------------
     def _walk(self, k: int, x: float, y: float):
         """(s, n) of (x, y) by walking the polyline from segment k (<= 64 steps), or None."""
-        px, py, ex, ey, inv2 = self._px, self._py, self._pex, self._pey, self._pinv2
-        N = self._n
-        last = 0
-        for _ in range(64):
-            dx = x - px[k]
-            dy = y - py[k]
-            t = (dx * ex[k] + dy * ey[k]) * inv2[k]
-            if t < 0.0:
-                if last == 1:            # convex side of a vertex: the vertex itself
-                    t = 0.0
-                    break
-                k = k - 1 if k > 0 else N - 1
-                last = -1
-            elif t > 1.0:
-                if last == -1:
-                    k = k + 1 if k < N - 1 else 0
-                    t = 0.0
-                    dx = x - px[k]
-                    dy = y - py[k]
-                    break
-                k = k + 1 if k < N - 1 else 0
-                last = 1
-            else:
-                break
-        else:
-            return None
-        s = (k + t) * self.ds
-        return (s if s < self.length else s - self.length), (ex[k] * dy - ey[k] * dx) * self._pinvseg[k]
+        ok, s, n = walk_polyline(int(k), float(x), float(y), self.kernel_segments, self.ds,
+                                 self.length)
+        return (s, n) if ok else None
 
     def project(self, x, y, s_hint: float | None = None):
         """World (x, y) -> (s, n): distance along and left offset from the centreline (m).
 
         With a scalar point and ``s_hint`` (the previous s) the search walks the polyline from
         the hint, which is fast and follows the car locally. Arrays are handled vectorised.
+        A scalar point that cannot be projected gives None.
         """
         if (type(x) is float or isinstance(x, (int, float, np.floating))) and \
                 (type(y) is float or isinstance(y, (int, float, np.floating))):
-            x = float(x)
-            y = float(y)
-            if s_hint is not None:
-                k = int((s_hint % self.length) * self._inv_ds)
-                if k >= self._n:
-                    k = 0
-                res = self._walk(k, x, y)
-                if res is not None:
-                    return res
-            k = int(self._nearest_index(np.array([x]), np.array([y]))[0])
-            return self._walk(k, x, y)
+            ok, s, n = project_point(float(x), float(y), 0.0 if s_hint is None else float(s_hint),
+                                     s_hint is not None, self.kernel_segments, self.ds,
+                                     self.length)
+            return (s, n) if ok else None
         return self._project_many(np.asarray(x, float), np.asarray(y, float))
 
     def _nearest_index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:

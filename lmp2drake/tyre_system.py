@@ -1,9 +1,9 @@
 """Four tyres from the plant state to the plant's applied-spatial-force input (issue 3).
 
 ``TyreSystem(model, road, tyres)`` reads the plant state vector (``[q; v]``) once, evaluates
-the per-corner tyre kinematics and forces with :func:`lmp2drake.car_forces.corner_tyre` (the
-same function :class:`~lmp2drake.car_forces.CarForces` uses; no kinematics are written
-twice) and outputs a ``std::vector<ExternallyAppliedSpatialForce>`` of four entries, one per
+the per-corner tyre kinematics and forces with :func:`lmp2drake.car_forces.corner_kernel`
+(the same compiled function :class:`~lmp2drake.car_forces.CarForces` uses, through
+:func:`~lmp2drake.car_forces.tyre_system_kernel`; no kinematics are written twice) and outputs a ``std::vector<ExternallyAppliedSpatialForce>`` of four entries, one per
 wheel body (fl, fr, rl, rr). Each force is applied at the wheel body origin (the wheel
 centre, ``p_BoBq_B = 0``) as ``F_Bq_W = (o x F + Mz n, F)`` with ``o`` the contact point
 relative to the wheel centre, so the spin angle is never needed.
@@ -21,7 +21,10 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
-from .car_forces import chassis_kinematics, corner_tyre, flatten_corners
+import numpy as np
+
+from .car_forces import (G_C0, G_NQ, G_PT, _corner_row, _tyre_globals, _tyre_props,
+                         fill_external_road, flatten_corners, road_arrays, tyre_system_kernel)
 from .plant import CarModel
 from .suspension import CORNERS
 
@@ -36,6 +39,13 @@ class TyreSystem(LeafSystem):
         self._nq = model.nq
         self._c0v = model.chassis_v0 - model.nq
         self._corners = flatten_corners(model)
+        self._CF = np.array([_corner_row(c, _tyre_props(tyres, i)) for i, c in enumerate(self._corners)])
+        self._G = np.zeros(G_PT)
+        _tyre_globals(self._G, tyres, min_speed_mps)
+        self._G[G_NQ], self._G[G_C0] = model.nq, self._c0v
+        rf, cells, lanes, seg, self._external_road = road_arrays(road)
+        self._rf = rf.copy() if self._external_road else rf
+        self._road_arrays = (cells, lanes, seg)
         self._bodies = [model.wheel(c).index() for c in CORNERS]
         self._state_port = self.DeclareVectorInputPort("plant_state", model.nq + model.nv)
 
@@ -66,28 +76,24 @@ class TyreSystem(LeafSystem):
     def wheel_data_output_port(self):
         return self._wheel_port
 
+    def _run(self, x) -> np.ndarray:
+        out = np.empty(44)
+        if self._external_road:
+            fill_external_road(self._road, x, self._CF, self._G, self._rf)
+        tyre_system_kernel(x, self._CF, self._G, self._rf, *self._road_arrays, out)
+        return out
+
     def compute(self, x: list[float]):
         """Per corner ``(M_W(3) about the wheel centre, F_W(3))`` and the 20 wheel-data values."""
-        nq = self._nq
-        K = chassis_kinematics(x, nq, self._c0v)
-        v = x[nq:]
-        road, tyres, vmin = self._road, self._tyres, self._vmin
-        wrenches = []
-        wheel = [0.0] * 20
-        for i, corner in enumerate(self._corners):
-            r = corner_tyre(i, corner, K, x, v, road, tyres, vmin)
-            wrenches.append((r[9], r[10], r[11], r[6], r[7], r[8]))
-            j = 5 * i
-            wheel[j:j + 5] = r[0:5]
-        return wrenches, wheel
+        out = self._run(np.asarray(x, dtype=float)).tolist()
+        return [tuple(out[6 * i:6 * i + 6]) for i in range(4)], out[24:44]
 
     def _CalcSpatialForces(self, context, output):
-        wrenches, _ = self.compute(self._state_port.Eval(context).tolist())
+        w = self._run(self._state_port.Eval(context))
         out = self._esf
-        for f, w in zip(out, wrenches):
-            f.F_Bq_W = SpatialForce(w[0:3], w[3:6])
+        for i, f in enumerate(out):
+            f.F_Bq_W = SpatialForce(w[6 * i:6 * i + 3], w[6 * i + 3:6 * i + 6])
         output.set_value(out)
 
     def _CalcWheelData(self, context, output):
-        _, wheel = self.compute(self._state_port.Eval(context).tolist())
-        output.set_value(wheel)
+        output.SetFromVector(self._run(self._state_port.Eval(context))[24:44])

@@ -1,8 +1,10 @@
 """Pacejka-89 tyre model: the pure-slip formula, combined slip, vertical model and SI interface.
 
-One formula, every caller: the four-tyre LeafSystem, the regression code (``tyre_fit``) and the
-plots all call the functions below. Each Pac89 function takes ``xp=math`` (plain floats, fast)
-or ``xp=numpy`` (arrays), so the equations exist exactly once.
+One formula, every caller: the car-force kernel, the regression code (``tyre_fit``) and the
+plots all call the functions below. Each Pac89 function takes ``xp=math`` (plain floats: the
+numba-compiled scalar functions ``_fy_factors`` etc., which the compiled car-force kernel
+calls too) or ``xp=numpy`` (arrays: the same source with numpy's operations bound in, see
+:func:`lmp2drake.jit.rebind`), so the equations exist exactly once.
 
 Pac89 units inside the formula (dissertation eqs 3.1-3.15): vertical load ``fz_kN`` in kN,
 slip angle and camber in degrees, longitudinal slip in percent, forces in N, moment in N m.
@@ -55,6 +57,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from .jit import njit, rebind
+
 N_A, N_B, N_C = 14, 11, 18
 A_NAMES = tuple(f"a{i}" for i in range(N_A))
 B_NAMES = tuple(f"b{i}" for i in range(N_B))
@@ -69,6 +73,11 @@ _NUMPY = SimpleNamespace(sin=np.sin, atan=np.arctan, exp=np.exp, abs=np.abs)
 _DEG = 180.0 / math.pi
 _RAD = math.pi / 180.0
 
+# The four operations of the formula, as module globals: the compiled scalar functions below
+# use these (math); :func:`_backend` rebinds them (numpy, or any sin/atan/exp/abs namespace) on
+# copies of the same source, so the equations exist exactly once.
+_sin, _atan, _exp, _abs = math.sin, math.atan, math.exp, abs
+
 
 def _ops(xp):
     """Map ``math``/``numpy`` (or a namespace with sin/atan/exp/abs) to the four operations."""
@@ -80,29 +89,92 @@ def _ops(xp):
 
 
 # ---------------------------------------------------------------------------------------------
-# The Pac89 formula (dissertation eqs 3.1-3.15), Pac89 units.
+# The Pac89 formula (dissertation eqs 3.1-3.15), Pac89 units. Scalar (math) versions, compiled
+# with numba when available; coefficient vectors are float arrays (or tuples in plain Python).
 # ---------------------------------------------------------------------------------------------
 
+@njit
+def _mf(B, C, D, E, x):
+    """Eq 3.1: y(x) = D sin(C atan(Bx - E(Bx - atan Bx)))."""
+    bx = B * x
+    return D * _sin(C * _atan(bx - E * (bx - _atan(bx))))
+
+
+@njit
+def _fy_factors(a, fz_kN, gamma_deg, mu_scale):
+    """Lateral (B, C, D, E, Sh, Sv), eqs 3.4-3.10 (see :func:`pac89_fy_factors`)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13 = a
+    C = a0
+    D = (a1 * fz_kN + a2) * fz_kN * mu_scale
+    BCD = a3 * _sin(2.0 * _atan(fz_kN / a4)) * (1.0 - a5 * _abs(gamma_deg))
+    E = a6 * fz_kN + a7
+    Sh = a8 * gamma_deg + a9 * fz_kN + a10
+    Sv = a11 * fz_kN * gamma_deg + a12 * fz_kN + a13
+    return BCD / (C * D), C, D, E, Sh, Sv
+
+
+@njit
+def _fx_factors(b, fz_kN, mu_scale):
+    """Longitudinal (B, C, D, E, Sh, Sv) (see :func:`pac89_fx_factors`)."""
+    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10 = b
+    C = b0
+    D = (b1 * fz_kN + b2) * fz_kN * mu_scale
+    BCD = (b3 * fz_kN * fz_kN + b4 * fz_kN) * _exp(-b5 * fz_kN)
+    E = b6 * fz_kN * fz_kN + b7 * fz_kN + b8
+    Sh = b9 * fz_kN + b10
+    return BCD / (C * D), C, D, E, Sh, 0.0 * fz_kN
+
+
+@njit
+def _mz_factors(c, fz_kN, gamma_deg):
+    """Aligning-moment (B, C, D, E, Sh, Sv), eqs 3.11-3.15 (see :func:`pac89_mz_factors`)."""
+    (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15, c16, c17) = c
+    fz2 = fz_kN * fz_kN
+    ag = _abs(gamma_deg)
+    C = c0
+    D = c1 * fz2 + c2 * fz_kN
+    BCD = (c3 * fz2 + c4 * fz_kN) * (1.0 - c6 * ag) * _exp(-c5 * fz_kN)
+    E = (c7 * fz2 + c8 * fz_kN + c9) * (1.0 - c10 * ag)
+    Sh = c11 * gamma_deg + c12 * fz_kN + c13
+    Sv = (c14 * fz2 + c15 * fz_kN) * gamma_deg + c16 * fz_kN + c17
+    return BCD / (C * D), C, D, E, Sh, Sv
+
+
+_SCALAR = SimpleNamespace(mf=_mf, fy_factors=_fy_factors, fx_factors=_fx_factors,
+                          mz_factors=_mz_factors)
+_BACKENDS: dict = {}
+
+
+def _backend(o):
+    """The formula functions for the operation namespace ``o``: compiled math, or rebound copies."""
+    if o is _MATH:
+        return _SCALAR
+    key = (o.sin, o.atan, o.exp, o.abs)
+    b = _BACKENDS.get(key)
+    if b is None:
+        ops = dict(_sin=o.sin, _atan=o.atan, _exp=o.exp, _abs=o.abs)
+        b = SimpleNamespace(mf=rebind(_mf, **ops), fy_factors=rebind(_fy_factors, **ops),
+                            fx_factors=rebind(_fx_factors, **ops),
+                            mz_factors=rebind(_mz_factors, **ops))
+        _BACKENDS[key] = b
+    return b
+
+
+def _coeffs(v, o):
+    """Coefficient vector for the backend: a float array for the compiled scalar code."""
+    if o is _MATH and not isinstance(v, np.ndarray):
+        return np.asarray(v, dtype=float)
+    return v
+
+
 def _make_magic_formula(sin, atan):
-    """The one definition of eq 3.1, bound to a sin/atan pair (math for floats, numpy for arrays)."""
-    def y(B, C, D, E, x):
-        bx = B * x
-        return D * sin(C * atan(bx - E * (bx - atan(bx))))
-    return y
-
-
-_mf_float = _make_magic_formula(math.sin, math.atan)
-_mf_array = _make_magic_formula(np.sin, np.arctan)
+    """Eq 3.1 bound to a sin/atan pair (the one source of :func:`_mf`, rebound)."""
+    return rebind(_mf, _sin=sin, _atan=atan)
 
 
 def magic_formula(B, C, D, E, x, xp=math):
     """y(x) = D sin(C atan(Bx - E(Bx - atan Bx))), eq 3.1 (units of D; x in Pac89 units)."""
-    o = _ops(xp)
-    if o is _MATH:
-        return _mf_float(B, C, D, E, x)
-    if o is _NUMPY:
-        return _mf_array(B, C, D, E, x)
-    return _make_magic_formula(o.sin, o.atan)(B, C, D, E, x)
+    return _backend(_ops(xp)).mf(B, C, D, E, x)
 
 
 def pac89_fy_factors(a, fz_kN, gamma_deg, xp=math, mu_scale=1.0):
@@ -111,26 +183,13 @@ def pac89_fy_factors(a, fz_kN, gamma_deg, xp=math, mu_scale=1.0):
     ``mu_scale`` scales the peak D (friction), keeping the slope BCD.
     """
     o = _ops(xp)
-    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13 = a
-    C = a0
-    D = (a1 * fz_kN + a2) * fz_kN * mu_scale
-    BCD = a3 * o.sin(2.0 * o.atan(fz_kN / a4)) * (1.0 - a5 * o.abs(gamma_deg))
-    E = a6 * fz_kN + a7
-    Sh = a8 * gamma_deg + a9 * fz_kN + a10
-    Sv = a11 * fz_kN * gamma_deg + a12 * fz_kN + a13
-    return BCD / (C * D), C, D, E, Sh, Sv
+    return _backend(o).fy_factors(_coeffs(a, o), fz_kN, gamma_deg, mu_scale)
 
 
 def pac89_fx_factors(b, fz_kN, xp=math, mu_scale=1.0):
     """Longitudinal (B, C, D, E, Sh, Sv) from b0-b10 (Pac89); Sh in percent, D in N, Sv = 0."""
     o = _ops(xp)
-    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10 = b
-    C = b0
-    D = (b1 * fz_kN + b2) * fz_kN * mu_scale
-    BCD = (b3 * fz_kN * fz_kN + b4 * fz_kN) * o.exp(-b5 * fz_kN)
-    E = b6 * fz_kN * fz_kN + b7 * fz_kN + b8
-    Sh = b9 * fz_kN + b10
-    return BCD / (C * D), C, D, E, Sh, 0.0 * fz_kN
+    return _backend(o).fx_factors(_coeffs(b, o), fz_kN, mu_scale)
 
 
 def pac89_mz_factors(c, fz_kN, gamma_deg, xp=math):
@@ -140,16 +199,7 @@ def pac89_mz_factors(c, fz_kN, gamma_deg, xp=math):
     ``BCD = (c3 Fz^2 + c4 Fz)(1 - c6|gamma|) exp(-c5 Fz)``.
     """
     o = _ops(xp)
-    (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15, c16, c17) = c
-    fz2 = fz_kN * fz_kN
-    ag = o.abs(gamma_deg)
-    C = c0
-    D = c1 * fz2 + c2 * fz_kN
-    BCD = (c3 * fz2 + c4 * fz_kN) * (1.0 - c6 * ag) * o.exp(-c5 * fz_kN)
-    E = (c7 * fz2 + c8 * fz_kN + c9) * (1.0 - c10 * ag)
-    Sh = c11 * gamma_deg + c12 * fz_kN + c13
-    Sv = (c14 * fz2 + c15 * fz_kN) * gamma_deg + c16 * fz_kN + c17
-    return BCD / (C * D), C, D, E, Sh, Sv
+    return _backend(o).mz_factors(_coeffs(c, o), fz_kN, gamma_deg)
 
 
 def pac89_fy(a, fz_kN, alpha_deg, gamma_deg, xp=math, mu_scale=1.0):
@@ -262,12 +312,12 @@ def relaxed_slip_rate(slip_state: float, slip_kinematic: float, speed_mps: float
     return abs(speed_mps) / relaxation_length_m * (slip_kinematic - slip_state)
 
 
-def tyre_forces_si(props: TyreProperties, fz_N: float, alpha_rad: float, kappa: float,
-                   gamma_rad: float) -> tuple[float, float, float]:
-    """Combined-slip (Fx, Fy, Mz) [N, N, N m] in the ISO wheel frame; zero when Fz <= 0.
+@njit
+def combined_slip(a, b, c, mu_x_scale, mu_y_scale, fz_N, alpha_rad, kappa, gamma_rad):
+    """Combined-slip (Fx, Fy, Mz) from coefficient vectors (the body of :func:`tyre_forces_si`).
 
-    ``alpha_rad``: positive when the wheel velocity points right of the heading (see module
-    docstring); ``kappa``: slip ratio (-1 locked); ``gamma_rad``: ISO inclination.
+    ``a``, ``b``, ``c``: the 14, 11 and 18 Pac89 coefficients (float arrays); the rest as in
+    :func:`tyre_forces_si`. Compiled; the car-force kernel calls it per corner.
     """
     if fz_N <= 1.0:   # below 1 N the Pac89 factors are 0/0; the tyre is effectively airborne
         return 0.0, 0.0, 0.0
@@ -275,33 +325,49 @@ def tyre_forces_si(props: TyreProperties, fz_N: float, alpha_rad: float, kappa: 
     alpha = alpha_rad * _DEG
     gamma = gamma_rad * _DEG
     kap = kappa * 100.0
-    o = _MATH
-    mf = _mf_float
-    By, Cy, Dy, Ey, Shy, Svy = pac89_fy_factors(props.a, fz, gamma, o, props.mu_y_scale)
-    Bx, Cx, Dx, Ex, Shx, _ = pac89_fx_factors(props.b, fz, o, props.mu_x_scale)
-    Bz, Cz, Dz, Ez, Shz, Svz = pac89_mz_factors(props.c, fz, gamma)
+    By, Cy, Dy, Ey, Shy, Svy = _fy_factors(a, fz, gamma, mu_y_scale)
+    Bx, Cx, Dx, Ex, Shx, _ = _fx_factors(b, fz, mu_x_scale)
+    Bz, Cz, Dz, Ez, Shz, Svz = _mz_factors(c, fz, gamma)
     # normalised kinematic slips: slip * stiffness / peak = slip * B * C (dimensionless)
     sy = alpha * By * Cy
     sx = kap * Bx * Cx
     s = math.hypot(sx, sy)
     if s < 1e-12:   # no slip: the zero-slip offsets only
-        return (mf(Bx, Cx, Dx, Ex, Shx),
-                mf(By, Cy, Dy, Ey, Shy) + Svy,
-                mf(Bz, Cz, Dz, Ez, Shz) + Svz)
+        return (_mf(Bx, Cx, Dx, Ex, Shx),
+                _mf(By, Cy, Dy, Ey, Shy) + Svy,
+                _mf(Bz, Cz, Dz, Ez, Shz) + Svz)
     wx = abs(sx) / s
     wy = abs(sy) / s
-    fx0 = mf(Bx, Cx, Dx, Ex, Shx)
-    fy0 = mf(By, Cy, Dy, Ey, Shy)
-    mz0 = mf(Bz, Cz, Dz, Ez, Shz)
+    fx0 = _mf(Bx, Cx, Dx, Ex, Shx)
+    fy0 = _mf(By, Cy, Dy, Ey, Shy)
+    mz0 = _mf(Bz, Cz, Dz, Ez, Shz)
     fx = fx0
     fy = fy0 + Svy
     mz = mz0 + Svz
     if wx > 1e-12:
-        fx += wx * (mf(Bx, Cx, Dx, Ex, Shx + kap / wx) - fx0)
+        fx += wx * (_mf(Bx, Cx, Dx, Ex, Shx + kap / wx) - fx0)
     if wy > 1e-12:
-        fy += wy * (mf(By, Cy, Dy, Ey, Shy + alpha / wy) - fy0)
-        mz += wy * (mf(Bz, Cz, Dz, Ez, Shz + alpha / wy) - mz0)
+        fy += wy * (_mf(By, Cy, Dy, Ey, Shy + alpha / wy) - fy0)
+        mz += wy * (_mf(Bz, Cz, Dz, Ez, Shz + alpha / wy) - mz0)
     return fx, fy, mz
+
+
+def coefficient_arrays(props: TyreProperties):
+    """(a, b, c) of ``props`` as float arrays, the form :func:`combined_slip` takes."""
+    return (np.asarray(props.a, dtype=float), np.asarray(props.b, dtype=float),
+            np.asarray(props.c, dtype=float))
+
+
+def tyre_forces_si(props: TyreProperties, fz_N: float, alpha_rad: float, kappa: float,
+                   gamma_rad: float) -> tuple[float, float, float]:
+    """Combined-slip (Fx, Fy, Mz) [N, N, N m] in the ISO wheel frame; zero when Fz <= 0.
+
+    ``alpha_rad``: positive when the wheel velocity points right of the heading (see module
+    docstring); ``kappa``: slip ratio (-1 locked); ``gamma_rad``: ISO inclination.
+    """
+    a, b, c = coefficient_arrays(props)
+    return combined_slip(a, b, c, float(props.mu_x_scale), float(props.mu_y_scale), float(fz_N),
+                         float(alpha_rad), float(kappa), float(gamma_rad))
 
 
 def four_tyre_forces(props4, deflections_m, deflection_rates_mps, alphas_rad, kappas, gammas_rad):

@@ -105,7 +105,7 @@ def test_differential_conserves_axle_torque(kind):
 
 
 def test_lsd_and_spool_hand_calculation():
-    lsd = PowertrainParams(differential="lsd")
+    lsd = PowertrainParams(differential="lsd", diff_slip_scale_radps=0.5)
     t_rl, t_rr = differential_split(lsd, 2000.0, 100.0, 110.0)  # saturated: tanh(-20) = -1
     cap = 60.0 + 0.40 * 2000.0
     assert (t_rl, t_rr) == pytest.approx((1000.0 + cap / 2, 1000.0 - cap / 2))

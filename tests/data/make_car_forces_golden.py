@@ -7,7 +7,13 @@ git commit, the sha256 of each of those source files at capture time and the dat
 ``provenance`` entry. ``tests/test_kernel.py`` compares the current code against it; do not
 regenerate it from the kernel code (that would compare the kernel with itself).
 
-Usage: ``.venv/bin/python tests/data/make_car_forces_golden.py`` (seeded, deterministic).
+Usage (seeded, deterministic), against the pre-refactor sources exported from git::
+
+    git archive <commit> | tar -x -C /tmp/golden_src
+    cp tests/data/make_car_forces_golden.py /tmp/golden_src/tests/data/
+    cd /tmp/golden_src && PYTHONPATH=. /work/main/.venv/bin/python tests/data/make_car_forces_golden.py
+
+(the npz is written next to the script; copy it back into ``tests/data``).
 """
 from __future__ import annotations
 
@@ -150,6 +156,7 @@ def main():
     py = track.y[i] + rng.normal(0, 6.0, 200)
     px[:5] += 500.0   # far off the track: fallback paths
     data["road/pts"] = np.column_stack([px, py])
+    data["road/hint_s"] = track.s[i]
     data["road/hn"] = np.array([rough.height_and_normal(float(a), float(b)) for a, b in zip(px, py)])
     data["road/hn_hint"] = np.array([rough.height_and_normal(float(a), float(b), float(track.s[j]))
                                      for a, b, j in zip(px, py, i)])

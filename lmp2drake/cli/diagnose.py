@@ -1,0 +1,47 @@
+"""``lmp2drake diagnose``: name what the model gets wrong against a measured lap."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from . import emit
+from .correlate import add_measured_arguments, overrides_dict
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("diagnose", help="find the cause of the discrepancies in a catalogue")
+    add_measured_arguments(p)
+    p.set_defaults(handler=_diagnose)
+
+
+def _text(r: dict) -> str:
+    lines = [f"verdict: {r['verdict']}"]
+    for d in r["discrepancies"][:10]:
+        lines.append(f"  discrepancy {d['channel']}: s = {d['s_start_m']:.0f}..{d['s_end_m']:.0f} m, "
+                     f"size {d['size']:+.3g}")
+    for c in r["causes"][:5]:
+        ps = ", ".join(f"{k}={v['value']:.4g}+-{v['uncertainty']:.2g}" for k, v in c["parameters"].items())
+        lines.append(f"  cause {c['name']}: {ps} (p = {c['evidence']['p_value']:.2g}"
+                     f"{', winner' if c['evidence']['winner'] else ''})")
+    for ch, g in r["gain_pct"].items():
+        lines.append(f"  {ch}: rms {r['rms_before'][ch]:.4g} -> {r['rms_after'][ch]:.4g} ({g:.0f} %)")
+    lines.append(f"  extended model: {r.get('extended_model', '')}")
+    return "\n".join(lines)
+
+
+def _diagnose(args) -> int:
+    from ..diagnose import diagnose
+    from ..logs import parse_mapping, read_measured
+    from ..track import load_track
+
+    track = load_track(args.track)
+    m = read_measured(args.measured, parse_mapping(args.map))
+    for w in m.attrs.get("warnings", []):
+        sys.stderr.write(f"warning: {w}\n")
+    r = diagnose(m, car=args.car, track=track, overrides=overrides_dict(args.overrides),
+                 out_dir=Path(args.out),
+                 progress=(lambda msg: sys.stderr.write(f"{msg}\n")) if sys.stderr.isatty() else None)
+    for n in r["notes"]:
+        sys.stderr.write(f"note: {n}\n")
+    emit(r if args.json else r, args.json, _text)
+    return 0

@@ -1,0 +1,120 @@
+"""``lmp2drake study``: run, resume and inspect Latin-hypercube studies; optimise; compare."""
+from __future__ import annotations
+
+import sys
+
+from . import add_json_flag, emit
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("study", help="Latin-hypercube studies (DOEs) and their surrogates")
+    sub = p.add_subparsers(dest="study_command", metavar="SUBCOMMAND")
+    sub.required = True
+
+    r = sub.add_parser("run", help="run or resume a study into DIR")
+    r.add_argument("study", help="study file (studies/*.yaml or .toml)")
+    r.add_argument("--runs", type=int, default=None, help="number of runs (default: the file's)")
+    r.add_argument("--workers", type=int, default=2)
+    r.add_argument("--executor", default="local", choices=("local", "ray", "dask"))
+    r.add_argument("--scheduler", default=None,
+                   help="dask scheduler / ray address (default: a local cluster)")
+    r.add_argument("--out", required=True, help="study directory (the results store)")
+    add_json_flag(r)
+    r.set_defaults(handler=_run)
+
+    s = sub.add_parser("status", help="planned, completed and failed runs of DIR")
+    s.add_argument("dir")
+    add_json_flag(s)
+    s.set_defaults(handler=_status)
+
+    o = sub.add_parser("optimise", help="fit the surface, maximise it, confirm by simulation")
+    o.add_argument("dir")
+    o.add_argument("--workers", type=int, default=2)
+    o.add_argument("--executor", default="local", choices=("local", "ray", "dask"))
+    o.add_argument("--scheduler", default=None)
+    o.add_argument("--noise-runs", type=int, default=None,
+                   help="baseline repeats for the noise floor (default: the study's noise_runs)")
+    o.add_argument("--surface", default="auto", choices=("auto", "quadratic", "pure_quadratic", "linear"))
+    add_json_flag(o)
+    o.set_defaults(handler=_optimise)
+
+    c = sub.add_parser("compare", help="the section 5.4 comparison report of two optimised studies")
+    c.add_argument("dir_2sds")
+    c.add_argument("dir_3sds")
+    c.add_argument("--out", required=True, help="report folder (report.md + PNGs)")
+    c.add_argument("--no-rig", action="store_true", help="skip the K&C rig stiffness (about 10 s)")
+    add_json_flag(c)
+    c.set_defaults(handler=_compare)
+
+    g = sub.add_parser("sensitivity", help="Sobol indices of the study's surface (SALib)")
+    g.add_argument("dir")
+    g.add_argument("--n", type=int, default=1024, help="Saltelli base sample size")
+    add_json_flag(g)
+    g.set_defaults(handler=_sensitivity)
+
+
+def _run(args) -> int:
+    from tqdm import tqdm
+
+    from ..study import load_study, run_study
+
+    study = load_study(args.study, runs=args.runs)
+    bar = tqdm(total=study.runs, unit="run", desc=study.name, file=sys.stderr, dynamic_ncols=True)
+
+    def progress(done, total, failed):
+        bar.total = total
+        bar.n = done
+        bar.set_postfix(failed=failed, refresh=False)
+        bar.refresh()
+
+    try:
+        st = run_study(study, args.out, executor=args.executor, workers=args.workers,
+                       scheduler=args.scheduler, progress=progress)
+    finally:
+        bar.close()
+    st = {k: v for k, v in st.items() if k != "run_ids"}
+    emit(st, args.json)
+    return 0
+
+
+def _status(args) -> int:
+    from ..study import Store
+
+    with Store(args.dir) as store:
+        st = store.status()
+    if args.json:
+        emit(st, True)
+    else:
+        emit({k: v for k, v in st.items() if k != "run_ids"}, False)
+    return 0
+
+
+def _optimise(args) -> int:
+    from ..study import optimise_study
+
+    res = optimise_study(args.dir, executor=args.executor, workers=args.workers,
+                         scheduler=args.scheduler, noise_runs=args.noise_runs, kind=args.surface)
+    if args.json:
+        emit(res, True)
+    else:
+        keys = ("solver", "r2_cv", "fit_rms_residual", "optimum", "predicted_objective",
+                "confirmed_objective", "baseline_objective", "gain_confirmed", "gain_exceeds_noise")
+        emit({k: res[k] for k in keys} | {"noise_std": res["noise_floor"]["std"]}, False)
+    return 0
+
+
+def _compare(args) -> int:
+    from ..study_report import compare
+
+    res = compare(args.dir_2sds, args.dir_3sds, args.out, rig=not args.no_rig)
+    emit(res if args.json else {"report": res["report"],
+                                **{k: v["holds"] for k, v in res["claims"].items()}}, args.json)
+    return 0
+
+
+def _sensitivity(args) -> int:
+    from ..study import sensitivity_study
+
+    res = sensitivity_study(args.dir, n=args.n)
+    emit(res if args.json else {k: v for k, v in res["indices"].items()}, args.json)
+    return 0
