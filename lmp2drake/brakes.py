@@ -40,6 +40,8 @@ class BrakeParams:
     front_balance: float = field(default=0.7, metadata={"max": 1.0})  # Table 4.1, front share
     # A: full brake torque is reached above |omega| ~ 2 omega_s (0.68 m/s wheel speed at 0.34 m).
     spin_scale_radps: float = field(default=1.0, metadata={"min": 1e-4})
+    # Diagnosis factor (the `brakes` cause): multiplies both maximum torques.
+    torque_scale: float = field(default=1.0, metadata={"max": 3.0})
 
     def validate(self, source: str = "brakes") -> None:
         for key in ("max_front_torque_Nm", "max_rear_torque_Nm", "front_balance", "spin_scale_radps"):
@@ -61,8 +63,9 @@ BRAKE_SIZE = 4
 
 def brake_array(params: BrakeParams) -> np.ndarray:
     """``params`` as the float vector of the compiled brake functions (layout ``BRAKE_*``)."""
-    return np.array([params.max_front_torque_Nm, params.max_rear_torque_Nm, params.front_balance,
-                     params.spin_scale_radps], dtype=float)
+    k = params.torque_scale
+    return np.array([params.max_front_torque_Nm * k, params.max_rear_torque_Nm * k,
+                     params.front_balance, params.spin_scale_radps], dtype=float)
 
 
 @njit

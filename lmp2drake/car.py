@@ -137,6 +137,9 @@ class AxleParams:
                              f"positive values")
 
 
+LATERAL_OFFSET_REF_KN = 4.0  # reference load of tyre.lateral_offset_N (a typical corner load)
+
+
 @dataclass
 class TyreSetup:
     """Which tyre property file the car runs (bundled name or path), and grip scales.
@@ -144,11 +147,20 @@ class TyreSetup:
     ``mu_scale`` scales the peak force (D) of every tyre, longitudinal and lateral
     (temperature, heat cycles: the ``tyre_grip`` effect); ``rear_mu_scale`` scales the rear
     tyres on top of it (1 = same tyres front and rear, as the dissertation assumed).
+    ``mu_x_scale`` and ``kx_scale`` scale the longitudinal peak and slip stiffness only (b1, b2
+    and b3, b4 of the Pac89 set: the ``tyre_longitudinal`` effect, since the b-set was built by
+    the UMTRI approximation, section 3.4). ``lateral_offset_N`` is a vertical shift Sv of the
+    lateral force proportional to load, given at :data:`LATERAL_OFFSET_REF_KN`, in the same
+    vehicle direction on every tyre (+ = to the left): camber worn into the tread, or a
+    set-up pull; left- and right-hand corners then differ (``tyre_asymmetry``).
     """
 
     property_file: str = "modified"
     mu_scale: float = field(default=1.0, metadata={"min": 0.05, "max": 3.0})
     rear_mu_scale: float = field(default=1.0, metadata={"min": 0.05, "max": 3.0})
+    mu_x_scale: float = field(default=1.0, metadata={"min": 0.05, "max": 3.0})
+    kx_scale: float = field(default=1.0, metadata={"min": 0.05, "max": 5.0})
+    lateral_offset_N: float = field(default=0.0, metadata={"min": -2000.0, "max": 2000.0})
 
     def tyre_properties(self):
         """(front-left, rear-left) :class:`lmp2drake.tyres.TyreProperties` with the scales."""
@@ -157,7 +169,11 @@ class TyreSetup:
         from .tir import load_tyre
 
         base = load_tyre(self.property_file)
-        front = _dc.replace(base, mu_x_scale=base.mu_x_scale * self.mu_scale,
+        b = list(base.b)
+        b[3] *= self.kx_scale   # BCD_x = (b3 Fz^2 + b4 Fz) exp(-b5 Fz): slip stiffness
+        b[4] *= self.kx_scale
+        front = _dc.replace(base, b=tuple(b),
+                            mu_x_scale=base.mu_x_scale * self.mu_scale * self.mu_x_scale,
                             mu_y_scale=base.mu_y_scale * self.mu_scale)
         rear = _dc.replace(front, mu_x_scale=front.mu_x_scale * self.rear_mu_scale,
                            mu_y_scale=front.mu_y_scale * self.rear_mu_scale)

@@ -128,11 +128,20 @@ class LinearVerticalTyre:
 class PacejkaTyreSet:
     """Four Pac89 tyres: the left-hand property file on fl/rl, its ADAMS mirror on fr/rr."""
 
-    def __init__(self, front_left, rear_left=None):
+    def __init__(self, front_left, rear_left=None, *, lateral_offset_N: float = 0.0,
+                 offset_ref_kN: float = 4.0):
+        import dataclasses as _dc
+
         from . import tyres as _tyres
 
         rear_left = rear_left or front_left
-        self._props = (front_left, front_left.mirrored(), rear_left, rear_left.mirrored())
+        props = [front_left, front_left.mirrored(), rear_left, rear_left.mirrored()]
+        if lateral_offset_N:
+            # Sv += a12 Fz: the same vehicle-frame shift on every tyre, lateral_offset_N at
+            # offset_ref_kN (applied after the ADAMS mirror, so it is NOT mirrored).
+            d12 = lateral_offset_N / offset_ref_kN
+            props = [_dc.replace(p, a=p.a[:12] + (p.a[12] + d12,) + p.a[13:]) for p in props]
+        self._props = tuple(props)
         self._forces = _tyres.tyre_forces_si
         self._vertical = _tyres.vertical_force
         self._rolling = _tyres.effective_rolling_radius

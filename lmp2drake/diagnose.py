@@ -42,7 +42,9 @@ from .logs import G
 
 # A (docs/assumptions.d/diagnosis.md): model tolerance per channel (what the nuisances of a
 # real car - +-0.5 % mass, +-1 % Cd, driver scatter - may leave) and the objective weights.
-TOLERANCE = {"speed_mps": 0.25, "ax_mps2": 0.04 * G, "ay_mps2": 0.04 * G}
+TOLERANCE = {"speed_mps": 0.25, "ax_mps2": 0.06 * G, "ay_mps2": 0.06 * G}
+# A: a whole-lap offset (mean residual) larger than this is a discrepancy on its own
+BIAS_TOLERANCE = {"ax_mps2": 0.015 * G, "ay_mps2": 0.015 * G}
 OBJECTIVE = ("speed_mps", "ax_mps2", "ay_mps2")
 SMOOTH_M = 30.0
 CORRELATION_M = 20.0
@@ -125,6 +127,12 @@ def discrepancies(al: pd.DataFrame, measured: pd.DataFrame) -> list[dict]:
             out.append({"channel": c, "s_start_m": float(s[a]), "s_end_m": float(s[b]),
                         "size": float(r[k]), "threshold": float(thr),
                         "noise_sigma": float(sig)})
+        if c in BIAS_TOLERANCE and len(s):
+            rm = float(np.mean(al[f"meas_{c}"].to_numpy() - al[f"model_{c}"].to_numpy()))
+            if abs(rm) > BIAS_TOLERANCE[c]:
+                out.append({"channel": c, "s_start_m": float(s[0]), "s_end_m": float(s[-1]),
+                            "size": rm, "threshold": BIAS_TOLERANCE[c], "noise_sigma": float(sig),
+                            "kind": "whole-lap offset"})
     return out
 
 

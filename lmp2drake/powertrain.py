@@ -68,7 +68,9 @@ class PowertrainParams:
     lsd_locking_coast: float = field(default=0.30, metadata={"max": 1.0})  # A
     diff_slip_scale_radps: float = field(default=3.0, metadata={"min": 1e-3})  # A: tanh scale
     spool_damping_Nm_s_per_rad: float = 300.0  # A: regularised spool (a true spool is a joint)
-    tyre_radius_m: float = field(default=0.34, metadata={"min": 0.05})  # 300/680R18: 680/2 mm
+    tyre_radius_m: float = field(default=0.34, metadata={"min": 0.05})
+    # Diagnosis factor (the `engine_power` cause): multiplies the full-throttle torque curve.
+    torque_scale: float = field(default=1.0, metadata={"min": 0.1, "max": 3.0})  # 300/680R18: 680/2 mm
 
     def validate(self, source: str = "powertrain") -> None:
         rpm, nm = self.torque_curve_rpm, self.torque_curve_Nm
@@ -131,8 +133,9 @@ def powertrain_array(params: PowertrainParams) -> np.ndarray:
             params.lsd_locking_drive, params.lsd_locking_coast, params.diff_slip_scale_radps,
             params.spool_damping_Nm_s_per_rad, len(params.torque_curve_rpm),
             len(params.gear_ratios)]
-    return np.array(head + list(params.torque_curve_rpm) + list(params.torque_curve_Nm)
-                    + list(params.gear_ratios), dtype=float)
+    curve = [t * params.torque_scale for t in params.torque_curve_Nm]
+    return np.array(head + list(params.torque_curve_rpm) + curve + list(params.gear_ratios),
+                    dtype=float)
 
 
 @njit

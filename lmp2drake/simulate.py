@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .car import CarParams
+from .car import LATERAL_OFFSET_REF_KN, CarParams
 from .car_forces import PacejkaTyreSet
 from .errors import InputError
 from .simlog import CHANNELS
@@ -32,6 +32,10 @@ OFF_TRACK_MARGIN_M = 2.0      # beyond the edge: the car's half width plus a ker
 SPIN_YAW_ERROR_DEG = 60.0     # heading error to the track direction that counts as a spin
 CHECK_PERIOD_S = 0.5          # failure checks and progress updates
 LOG_RATE_HZ = 100.0
+# RK3 target accuracy of the lap: bench/bench_accuracy.py shows distance, RMS pitch/roll and
+# peak ay unchanged (to 0.2 mm and 4 digits) from 1e-4 to 3e-2; the step is then mostly set
+# by stability (the ~450 rad/s wheel hop), see docs/performance.md.
+LAP_ACCURACY = 3e-2
 INITIAL_SPEED_MPS = 44.44     # Table 4.2
 INITIAL_GEAR = 4              # Table 4.2
 
@@ -123,7 +127,8 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     else:
         road_obj = road
     tyre_props, rear_props = car.tyre.tyre_properties()
-    tyres = PacejkaTyreSet(tyre_props, rear_props)
+    tyres = PacejkaTyreSet(tyre_props, rear_props, lateral_offset_N=car.tyre.lateral_offset_N,
+                           offset_ref_kN=LATERAL_OFFSET_REF_KN)
     if profile is None:
         envelope = GGVEnvelope.from_car(car, tyre=tyre_props)
         profile = speed_profile(track, envelope, limits)
@@ -155,7 +160,7 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
         draw_track(meshcat, track, road_obj)
     diagram = builder.Build()
     diagram.set_name(f"{car.name}_lap")
-    sim = make_simulator(diagram)
+    sim = make_simulator(diagram, accuracy=LAP_ACCURACY)
     root = sim.get_mutable_context()
     pc = plant.GetMyMutableContextFromRoot(root)
     x0, y0 = float(track.x[0]), float(track.y[0])

@@ -99,7 +99,7 @@ def studies(tmp_path_factory, pool):
     return out
 
 
-def test_store_holds_every_planned_run_once_with_its_sample(studies):
+def _check_store_holds_every_planned_run_once_with_its_sample(studies):
     for s in studies.values():
         with Store(s["dir"]) as store:
             st = store.status()
@@ -116,7 +116,7 @@ def test_store_holds_every_planned_run_once_with_its_sample(studies):
         assert again["run_ids"] == st["run_ids"]
 
 
-def test_optimise_maximises_the_surface_and_confirms_by_simulation(studies):
+def _check_optimise_maximises_the_surface_and_confirms_by_simulation(studies):
     for s in studies.values():
         opt, study = s["opt"], s["study"]
         assert opt["solver"] in ("Clarabel", "Clp", "OSQP", "SNOPT", "IPOPT")
@@ -142,7 +142,7 @@ def test_optimise_maximises_the_surface_and_confirms_by_simulation(studies):
         assert opt["gain_exceeds_noise"] == (abs(opt["gain_confirmed"]) > 2 * nf["std"])
 
 
-def test_compare_report_carries_the_studies_numbers(studies, tmp_path):
+def _check_compare_report_carries_the_studies_numbers(studies, tmp_path):
     from lmp2drake.study_report import compare
 
     res = compare(studies["two"]["dir"], studies["three"]["dir"], tmp_path / "rep", rig=False)
@@ -159,6 +159,13 @@ def test_compare_report_carries_the_studies_numbers(studies, tmp_path):
         compare(studies["three"]["dir"], studies["two"]["dir"], tmp_path / "rep2", rig=False)
 
 
+def test_small_study_end_to_end(studies, tmp_path):
+    """One test so that pytest-xdist builds the two small studies once."""
+    _check_store_holds_every_planned_run_once_with_its_sample(studies)
+    _check_optimise_maximises_the_surface_and_confirms_by_simulation(studies)
+    _check_compare_report_carries_the_studies_numbers(studies, tmp_path)
+
+
 def _count(db: Path) -> int:
     if not db.exists():
         return 0
@@ -172,6 +179,7 @@ def _count(db: Path) -> int:
         return 0
 
 
+@pytest.mark.slow  # two more worker start-ups (~40-60 s); run by make test-all
 def test_resume_after_sigkill_loses_and_repeats_nothing(studies, tmp_path):
     src = studies["two"]
     out = tmp_path / "killed"

@@ -48,6 +48,9 @@ tyre:
   property_file: modified         # Table 3.5 (models/tyres/lmp2-modified.tir)
   mu_scale: 1.0                   # diagnosis factor (tyre grip), nominal 1
   rear_mu_scale: 1.0              # same tyres front and rear (section 3.4)
+  mu_x_scale: 1.0                 # diagnosis factor (longitudinal peak), nominal 1
+  kx_scale: 1.0                   # diagnosis factor (longitudinal slip stiffness), nominal 1
+  lateral_offset_N: 0.0           # diagnosis factor (Sv at 4 kN, + left), nominal 0
 aero:                             # Appendix A, eqs A.1-A.6 (lmp2drake.aero)
   air_density_kg_m3: 1.225        # eq A.1/A.2
   lift_area_m2: 2.219             # eq A.2, AL
@@ -79,11 +82,13 @@ powertrain:                       # lmp2drake.powertrain
   diff_slip_scale_radps: 3.0      # A: LSD clutch regularisation (integration.md)
   spool_damping_Nm_s_per_rad: 300.0  # A
   tyre_radius_m: 0.34             # 300/680R18
+  torque_scale: 1.0               # diagnosis factor (engine power), nominal 1
 brakes:                           # Table 4.1 (lmp2drake.brakes)
   max_front_torque_Nm: 850.0      # Table 4.1, per wheel
   max_rear_torque_Nm: 500.0       # Table 4.1, per wheel
   front_balance: 0.7              # Table 4.1
   spin_scale_radps: 1.0           # A: smooth sign at standstill
+  torque_scale: 1.0               # diagnosis factor (brake torque), nominal 1
 environment:                      # the conditions of a run
   elevation_scale: 1.0            # 1 = the track's real elevation, 0 = flat (the dissertation's road)
   wind_speed_mps: 0.0             # diagnosis factor (wind)
