@@ -62,8 +62,40 @@ class SimResult:
         return self.sim_time_s / self.wall_s if self.wall_s > 0 else float("nan")
 
 
+_ROAD_CACHE_SIZE = 4
+
+
+def _track_key(track) -> tuple:
+    import hashlib
+
+    h = hashlib.sha1()
+    for arr in (track.x, track.y, track.z, track.width_left, track.width_right):
+        h.update(arr.tobytes())
+    return (track.name, track.length, h.hexdigest())
+
+
 def make_road(track, spec: str, seed: int, *, elevation: bool = True):
-    """``smooth`` | ``flat`` | ``iri:<m/km>`` -> a :class:`lmp2drake.road.Road`."""
+    """``smooth`` | ``flat`` | ``iri:<m/km>`` -> a :class:`lmp2drake.road.Road`.
+
+    Roads are cached per process by (track content, spec, seed, elevation): building a rough
+    road (ISO 8608 synthesis calibrated to the IRI on every lane) takes about 1 s, and a DOE
+    runs hundreds of laps on the same road.
+    """
+    key = (_track_key(track), str(spec).strip().lower(), int(seed), bool(elevation))
+    cache = _ROAD_CACHE
+    if key in cache:
+        return cache[key]
+    road = _make_road(track, spec, seed, elevation=elevation)
+    if len(cache) >= _ROAD_CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    cache[key] = road
+    return road
+
+
+_ROAD_CACHE: dict = {}
+
+
+def _make_road(track, spec: str, seed: int, *, elevation: bool = True):
     from .road import Road
 
     spec = str(spec).strip().lower()
