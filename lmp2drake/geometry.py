@@ -1,13 +1,22 @@
 """From car parameters to the plant's suspension setup, through the hardpoint kinematics.
 
-The kinematic solve (:mod:`lmp2drake.kinematics`) depends only on the hardpoints and the CoG
-height, so it is cached per process: a DOE that changes springs, dampers and ARBs reuses it.
+The kinematic solve (:mod:`lmp2drake.kinematics`, about 3 s per axle) depends only on the
+hardpoints, the CoG height and the wheelbase, so it is cached: per process, and on disk in
+``$LMP2DRAKE_CACHE`` (default ``~/.cache/lmp2drake``) keyed by the hardpoint file's content,
+the kinematics source and the two lengths. A DOE that changes springs, dampers and ARBs
+reuses it; a stale entry cannot be hit because the key changes with either file.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
+import hashlib
 import math
+import os
 from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
 
 from . import kinematics
 from .car import CarParams
@@ -21,9 +30,57 @@ class CarGeometry:
     setup: SuspensionSetup
 
 
+def _cache_dir() -> Path:
+    return Path(os.environ.get("LMP2DRAKE_CACHE", Path.home() / ".cache" / "lmp2drake"))
+
+
+def _hardpoints_path(hardpoints: str) -> Path:
+    if hardpoints in ("front", "rear"):
+        return kinematics.HARDPOINTS_DIR / f"{hardpoints}.yaml"
+    return Path(hardpoints)
+
+
+def _cache_key(hardpoints: str, cog_height_m: float, wheelbase_m: float) -> str:
+    h = hashlib.sha256()
+    h.update(_hardpoints_path(hardpoints).read_bytes())
+    h.update(Path(kinematics.__file__).read_bytes())
+    h.update(repr((round(cog_height_m, 12), round(wheelbase_m, 12))).encode())
+    return h.hexdigest()[:24]
+
+
+def _save(kin, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fields = {f.name: np.asarray(getattr(kin, f.name)) for f in dataclasses.fields(kin)}
+    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+    np.savez(tmp, **fields)
+    os.replace(tmp, path)
+
+
+def _load(path: Path):
+    with np.load(path, allow_pickle=False) as data:
+        values = {}
+        for f in dataclasses.fields(kinematics.AxleKinematics):
+            a = data[f.name]
+            values[f.name] = a.item() if a.ndim == 0 else a.copy()
+    return kinematics.AxleKinematics(**values)
+
+
 @functools.lru_cache(maxsize=16)
 def _axle_kinematics(hardpoints: str, cog_height_m: float, wheelbase_m: float):
-    return kinematics.axle_kinematics(hardpoints, cog_height_m=cog_height_m, wheelbase_m=wheelbase_m)
+    path = None
+    try:
+        path = _cache_dir() / f"kinematics-{_cache_key(hardpoints, cog_height_m, wheelbase_m)}.npz"
+        if path.exists():
+            return _load(path)
+    except (OSError, ValueError, KeyError):
+        path = None  # unreadable hardpoints are reported by the solve below; a bad cache is ignored
+    kin = kinematics.axle_kinematics(hardpoints, cog_height_m=cog_height_m, wheelbase_m=wheelbase_m)
+    if path is not None:
+        try:
+            _save(kin, path)
+        except OSError:
+            pass  # a read-only home: run without the disk cache
+    return kin
 
 
 @functools.lru_cache(maxsize=16)
