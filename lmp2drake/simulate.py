@@ -32,6 +32,7 @@ OFF_TRACK_MARGIN_M = 2.0      # beyond the edge: the car's half width plus a ker
 SPIN_YAW_ERROR_DEG = 60.0     # heading error to the track direction that counts as a spin
 CHECK_PERIOD_S = 0.5          # failure checks and progress updates
 LOG_RATE_HZ = 100.0
+FLOOR_REF_Z_M = 0.060         # ride-height reference: the floor's underside in V (docs/assumptions.md)
 # RK3 target accuracy of the lap: bench/bench_accuracy.py shows distance, RMS pitch/roll and
 # peak ay unchanged (to 0.2 mm and 4 digits) from 1e-4 to 3e-2; the step is then mostly set
 # by stability (the ~450 rad/s wheel hop), see docs/performance.md.
@@ -335,10 +336,10 @@ def build_log(logs, root, model, track, road, drv) -> pd.DataFrame:
     grade = np.interp(np.mod(s_arr, L), track.s, track.grade, period=L)
     pitch = pitch_world - np.arctan(grade)
     roll = np.arctan2(by[2], bz[2])
-    # Ride heights of the body reference points (table z = 0) at each axle above the road.
+    # Ride heights of the floor reference (FLOOR_REF_Z_M in V) at each axle above the road.
     rides = []
     for x_ref in (0.0, -model.setup.wheelbase_m):
-        pr = p + bx * x_ref
+        pr = p + bx * x_ref + bz * FLOOR_REF_Z_M
         zr = np.array([road.height(float(a), float(b)) for a, b in zip(pr[0], pr[1])])
         rides.append(pr[2] - zr)
     speed = np.hypot(v_cg[0], v_cg[1])
