@@ -93,7 +93,7 @@ class DriverParams:
     min_speed_mps: float = field(default=5.0, metadata={"min": 0.1})
     # gears
     shift_up_rpm: float = 8200.0
-    shift_down_rpm: float = 5200.0
+    shift_down_rpm: float = 3600.0
     shift_down_max_rpm: float = 7800.0
     shift_margin_s: float = field(default=0.05, metadata={"min": 0.0})
     initial_gear: int = field(default=4, metadata={"min": 1})                    # Table 4.2

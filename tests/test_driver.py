@@ -168,15 +168,15 @@ def test_gear_shifts_up_above_threshold_and_waits_for_the_shift(rig):
 
 def test_gear_shifts_down_only_when_the_lower_gear_is_safe(rig):
     pt = PowertrainParams()
-    omega = 5000.0 / (overall_ratio(pt, 3) * RPM_PER_RADPS)   # 5000 rpm in 3rd -> 6555 in 2nd
+    omega = 3400.0 / (overall_ratio(pt, 3) * RPM_PER_RADPS)   # 3400 rpm in 3rd -> 4458 in 2nd
     cmd, _, _ = update(rig, state(rig, speed=omega * RE, wheel_speed=omega), v_target=omega * RE,
                        gear=3)
     assert cmd[2] == 2.0
-    omega = 5000.0 / (overall_ratio(pt, 2) * RPM_PER_RADPS)   # 5000 in 2nd -> 6556 in 1st
+    omega = 3400.0 / (overall_ratio(pt, 2) * RPM_PER_RADPS)   # 3400 in 2nd -> 4500 in 1st
     cmd, _, _ = update(rig, state(rig, speed=omega * RE, wheel_speed=omega), v_target=omega * RE,
                        gear=2)
     assert cmd[2] == 1.0
-    p = DriverParams(shift_down_max_rpm=6000.0)      # now 1st would be too fast
+    p = DriverParams(shift_down_max_rpm=4400.0)      # now 1st would be too fast
     cmd, _, _ = update(rig, state(rig, speed=omega * RE, wheel_speed=omega), v_target=omega * RE,
                        gear=2, params=p)
     assert cmd[2] == 2.0
