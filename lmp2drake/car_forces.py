@@ -659,6 +659,9 @@ class CarForces(LeafSystem):
                 "engine_rpm", 1, self._CalcRpm, prerequisites_of_calc={self.all_sources_ticket()})
             self._gear_port = self.DeclareVectorOutputPort(
                 "gear", 1, self._CalcGear, prerequisites_of_calc={self.xd_ticket()})
+            # [gear, shift_end_time_s] straight from the state: no Python callback (for logging).
+            self._gearbox_state_port = self.DeclareStateOutputPort("gearbox_state",
+                                                                   self._gear_index)
         s = model.setup
         self._corners = flatten_corners(model)
         self._dampers = [(c.damper_ratio, c.damper_mount_N_per_m, c.damper_inverse)
@@ -732,6 +735,15 @@ class CarForces(LeafSystem):
 
     def get_gear_output_port(self):
         return self._gear_port
+
+    def gearbox_state_output_port(self):
+        return self._gearbox_state_port
+
+    def engine_rpm_of(self, x, gear: int) -> float:
+        """Engine rpm at plant state ``x`` in ``gear`` (what the ``engine_rpm`` port gives)."""
+        v = x[self._nq:]
+        w = 0.5 * (v[self._corners[2][6]] + v[self._corners[3][6]])
+        return engine_rpm(self._pt, w, gear)
 
     @property
     def corners(self):

@@ -178,12 +178,13 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     builder.Connect(plant.get_state_output_port(), drv.plant_state_input_port())
     builder.Connect(drv.command_output_port(), cd.command_input)
     period = 1.0 / LOG_RATE_HZ
+    # Only C++ ports are logged during the run (state ports); wheel data and engine speed are
+    # computed from the logged states afterwards by the same kernel (logging the Python ports
+    # at 100 Hz cost a fifth of the run).
     logs = {
         "state": LogVectorOutput(plant.get_state_output_port(), builder, period),
-        "wheel": LogVectorOutput(cd.forces.wheel_data_output_port(), builder, period),
         "command": LogVectorOutput(drv.command_output_port(), builder, period),
-        "rpm": LogVectorOutput(cd.powertrain.get_engine_rpm_output_port(), builder, period),
-        "gear": LogVectorOutput(cd.powertrain.get_gear_output_port(), builder, period),
+        "gearbox": LogVectorOutput(cd.powertrain.gearbox_state_output_port(), builder, period),
     }
     vis = None
     if meshcat is not None:
@@ -230,7 +231,7 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     integ = sim.get_integrator()
     stats = {"steps": integ.get_num_steps_taken(),
              "derivative_evaluations": integ.get_num_derivative_evaluations()}
-    log = build_log(logs, root, model, track, road_obj, drv)
+    log = build_log(logs, root, model, track, road_obj, drv, cd.forces)
     if failure is not None and not math.isfinite(failure.distance_m) and len(log):
         failure.distance_m = float(log["distance_m"].iloc[-1])
     meta = {"car": car.name, "track": getattr(track, "name", ""), "seed": seed,
@@ -285,17 +286,21 @@ def _check(track, x, model, t) -> Failure | None:
     return None
 
 
-def build_log(logs, root, model, track, road, drv) -> pd.DataFrame:
+def build_log(logs, root, model, track, road, drv, forces) -> pd.DataFrame:
     """The 100 Hz log from the sinks: derived channels computed from the logged state."""
     st = logs["state"].FindLog(root)
     t = st.sample_times()
     if t.size == 0:
         return pd.DataFrame({k: [] for k in CHANNELS})
     X = st.data()
-    W = logs["wheel"].FindLog(root).data()
     C = logs["command"].FindLog(root).data()
-    rpm = logs["rpm"].FindLog(root).data()[0]
-    gear = logs["gear"].FindLog(root).data()[0]
+    gear = logs["gearbox"].FindLog(root).data()[0]
+    W = np.empty((20, t.size))
+    rpm = np.empty(t.size)
+    for k in range(t.size):
+        xk = X[:, k]
+        W[:, k] = forces.compute(xk, C[:, k])[1]   # fz, alpha, kappa: kinematics and tyres only
+        rpm[k] = forces.engine_rpm_of(xk, int(gear[k]))
     nq = model.nq
     q0, v0 = model.chassis_q0, model.chassis_v0
     qw, qx, qy, qz = X[q0], X[q0 + 1], X[q0 + 2], X[q0 + 3]
