@@ -188,10 +188,13 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     }
     vis = None
     if meshcat is not None:
-        from .recording import add_visualizer, draw_track, start_recording
+        from .recording import add_visualizer, draw_track, set_chase_camera, start_recording
 
         vis = add_visualizer(builder, model.scene_graph, meshcat)
         draw_track(meshcat, track, road_obj)
+        set_chase_camera(meshcat, float(track.x[0]), float(track.y[0]),
+                         float(road_obj.height(float(track.x[0]), float(track.y[0]))),
+                         float(track.heading[0]))
     diagram = builder.Build()
     diagram.set_name(f"{car.name}_lap")
     sim = make_simulator(diagram, accuracy=LAP_ACCURACY)
