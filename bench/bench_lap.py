@@ -11,7 +11,6 @@ import argparse
 import time
 import timeit
 
-import numpy as np
 
 
 def bare_plant_floor(car, n_steps: int, duration_s: float):
@@ -69,7 +68,7 @@ def main() -> None:
     print(f"wall per evaluation           {1e6 * per_eval_full:.1f} us (bare plant {1e6 * bare_eval:.1f} us)")
     print(f"share outside the bare plant  {100 * (1 - bare_eval / per_eval_full):.0f} %  (Python systems + diagram)")
     print(f"floor: bare plant, same steps {floor_wall:.2f} s   -> full / floor = {r.wall_s / floor_wall:.1f}x")
-    print(f"target: 60 s in <= 3 s (20x real time), within 3x of the floor")
+    print("target: 60 s in <= 3 s (20x real time), within 3x of the floor")
 
 
 if __name__ == "__main__":

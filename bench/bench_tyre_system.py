@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import timeit
 
-import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from lmp2drake.aero import AeroParams

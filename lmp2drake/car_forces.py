@@ -66,7 +66,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from .aero import (AERO_COP_X, AERO_COP_Z, AERO_SIZE, AeroParams, aero_array, aero_wrench_p,
                    relative_air_velocity_xy)

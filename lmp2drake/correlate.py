@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import inspect
 import math
-from dataclasses import replace as _dc_replace
 from pathlib import Path
 from typing import Mapping
 

@@ -332,7 +332,6 @@ def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
         J, r = _export_columns(base, effect, theta, sim_log, OBJECTIVE)
     else:
         best = None
-        s_grid = base.al["s_m"].to_numpy()
         for it in range(FIT_ITERATIONS):
             ov = dict(car_fixed)
             ov.update(theta)

@@ -5,8 +5,6 @@ read. A test checks the committed file is current (``python -m lmp2drake.docs_bu
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 from .car import REPO_ROOT
 
 DOCS = REPO_ROOT / "docs"

@@ -23,3 +23,17 @@ def where(source: str | None, line: int | None = None, key: str | None = None) -
     if key:
         parts.append(key)
     return ": ".join(parts) if parts else "input"
+
+
+def read_text_lines(path) -> tuple[str, list[str]]:
+    """(source name, lines) of a text file; unreadable or undecodable files raise InputError."""
+    from pathlib import Path
+
+    path = Path(path)
+    src = str(path)
+    try:
+        return src, path.read_text().splitlines()
+    except OSError as exc:
+        raise InputError(f"{src}: cannot read file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{src}: expected text, found undecodable bytes") from None

@@ -1,8 +1,6 @@
 """Pure metrics: simulation log (lmp2drake.simlog DataFrame) in, numbers out."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pandas as pd
 

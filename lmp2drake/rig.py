@@ -24,7 +24,7 @@ from pydrake.multibody.tree import MultibodyForces
 from scipy.optimize import least_squares
 
 from .car import CarParams
-from .car_forces import CarForces, LinearVerticalTyre
+from .car_forces import LinearVerticalTyre
 from .diagram import make_car_diagram, set_static_state
 from .roads_basic import FlatRoad
 from .suspension import GRAVITY

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, read_text_lines
 from .jit import njit
 from .track import project_point, walk_polyline
 
@@ -183,14 +183,7 @@ def write_profile(path: str | Path, z_m, dx_m: float, header: dict | None = None
 
 def read_profile(path: str | Path):
     """Read an ``s_m,z_m`` CSV at even spacing; returns (z_m array, dx_m)."""
-    path = Path(path)
-    src = str(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise InputError(f"{src}: cannot read file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{src}: expected text, found undecodable bytes") from None
+    src, lines = read_text_lines(path)
     s, z, header = [], [], False
     for lineno, raw in enumerate(lines, start=1):
         line = raw.strip()

@@ -304,7 +304,6 @@ def build_log(logs, root, model, track, road, drv, forces) -> pd.DataFrame:
         xk = X[:, k]
         W[:, k] = forces.compute(xk, C[:, k])[1]   # fz, alpha, kappa: kinematics and tyres only
         rpm[k] = forces.engine_rpm_of(xk, int(gear[k]))
-    nq = model.nq
     q0, v0 = model.chassis_q0, model.chassis_v0
     qw, qx, qy, qz = X[q0], X[q0 + 1], X[q0 + 2], X[q0 + 3]
     nrm = np.sqrt(qw ** 2 + qx ** 2 + qy ** 2 + qz ** 2)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .car import AxleParams, CarParams, damper_force
+from .car import AxleParams, CarParams
 
 GRAVITY = 9.81  # m/s^2, standard value used throughout
 CORNERS = ("fl", "fr", "rl", "rr")

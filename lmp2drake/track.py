@@ -25,7 +25,7 @@ import numpy as np
 
 from .jit import njit
 
-from .errors import InputError
+from .errors import InputError, read_text_lines
 
 TRACKS_DIR = Path(__file__).resolve().parents[1] / "tracks"
 TRACK_FORMAT = "lmp2drake-track 1"
@@ -239,14 +239,7 @@ def read_gpx(path: str | Path) -> Trace:
 
 def read_centreline_csv(path: str | Path) -> Trace:
     """TUMFTM racetrack-database centreline: ``x_m,y_m,w_tr_right_m,w_tr_left_m`` (local metres)."""
-    path = Path(path)
-    src = str(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise InputError(f"{src}: cannot read file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{src}: expected text, found undecodable bytes") from None
+    src, lines = read_text_lines(path)
     expected = ["x_m", "y_m", "w_tr_right_m", "w_tr_left_m"]
     rows, where = [], []
     header_seen = False
@@ -878,14 +871,7 @@ def write_track(track: Track, path: str | Path) -> Path:
 
 def read_track(path: str | Path) -> Track:
     """Read a track CSV written by :func:`write_track`."""
-    path = Path(path)
-    src = str(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise InputError(f"{src}: cannot read file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{src}: expected text, found undecodable bytes") from None
+    src, lines = read_text_lines(path)
     meta, i = {}, 0
     while i < len(lines) and lines[i].startswith("#"):
         k, _, v = lines[i][1:].partition(":")

@@ -23,8 +23,8 @@ import pandas as pd
 from scipy import optimize, signal
 
 from .errors import InputError
-from .tyres import (N_A, N_B, N_C, TyreProperties, magic_formula, pac89_fx, pac89_fx_factors,
-                    pac89_fy, pac89_fy_factors, pac89_mz, pac89_mz_factors)
+from .tyres import (N_A, N_C, TyreProperties, magic_formula, pac89_fx, pac89_fy,
+                    pac89_fy_factors, pac89_mz)
 
 COLUMNS = ("run", "time_s", "slip_angle_deg", "camber_deg", "fz_N", "fy_N", "mz_Nm")
 # Table 3.2: (run, vertical load N, camber deg)

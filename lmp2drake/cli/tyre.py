@@ -1,7 +1,6 @@
 """``lmp2drake tyre``: evaluate, plot, simulate tester data and fit Pac89 tyres."""
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 
