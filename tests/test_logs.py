@@ -1,7 +1,6 @@
 """Log readers and writers (issue 7): round trips, unit conversion and detection, bad input."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

@@ -4,7 +4,6 @@ Dask against the local executor, MathematicalProgram optimisation and the compar
 The runs are 1.5 s (the simulation is slow today); the machinery does not depend on it.
 """
 import json
-import math
 import os
 import signal
 import sqlite3
