@@ -15,7 +15,7 @@ outputs: [rms_pitch_deg, mean_pitch_deg, std_pitch_deg, var_pitch_deg2, rms_roll
           pitch_stiffness_front_Nm_per_deg, pitch_stiffness_rear_Nm_per_deg,
           roll_stiffness_front_Nm_per_deg, roll_stiffness_rear_Nm_per_deg]
 noise_runs: 6                   # baseline repeats for the noise floor
-runs: 100                       # fewer than Zwartkops (350): a 4-factor quadratic has 15 terms
+runs: 60                        # fewer than Zwartkops (350): a 4-factor quadratic has 15 terms (docs/studies.md)
 random_seed: 2016
 factors:                        # section 5.2: scale factors, nominal 1, +-50 %, uniform
   - {name: front_spring, key: front.spring_N_per_mm, nominal: 115.0, scale: 0.5, distribution: uniform, unit: N/mm}
