@@ -8,20 +8,22 @@ Algorithm (docs/diagnosis.md):
    smoothed over :data:`SMOOTH_M` and flagged where it exceeds the larger of the model
    tolerance :data:`TOLERANCE` and 3 sigma of the measurement noise (estimated from the
    measured channel's sample-to-sample scatter).
-2. **Screening.** Every available cause predicts how the residual changes with its
-   parameters: physical causes through the QSS lap model (:mod:`lmp2drake.speed_profile`,
-   the speed trace; ``track_grade`` by the QSS with the grade on/off), sensor causes by
-   re-exporting the baseline log. A linear least-squares fit of the residual on those
-   columns gives a first magnitude and the predicted drop of the normalised SSE.
+2. **Screening.** Every available car cause is simulated (full simulation, our driver on
+   the QSS profile of the candidate car) half-way from nominal to each range end (the wind
+   as its two velocity components); a quadratic SSE surface through those points gives a
+   first magnitude and the predicted drop of the normalised SSE (capped at twice the drop
+   seen at a probe). Sensor causes re-export the baseline log. The objective channels are
+   speed, ax, ay and the steering-wheel angle (:data:`OBJECTIVE`).
 3. **Fit.** The plausible causes (up to :data:`MAX_FITTED`) are fitted with the full
-   simulation in the loop: Gauss-Newton steps whose Jacobian comes from the QSS model and
-   whose residual comes from the simulation (:data:`FIT_ITERATIONS` simulations each);
-   sensor causes by Gauss-Newton on re-exports of the simulated log.
+   simulation in the loop: Gauss-Newton / Levenberg-Marquardt steps on the residual vector
+   with a forward-difference Jacobian (:data:`FIT_STEP`, at most :data:`FIT_ITERATIONS`
+   Jacobians), sensor causes by grid + Brent or Gauss-Newton on re-exports of the
+   simulated log. Simulations are cached per set of car overrides.
 4. **Ranking.** AIC on the normalised SSE with an effective sample count (residuals are
    correlated over :data:`CORRELATION_M`), and an F-test against the baseline at
    :data:`P_SIGNIFICANT`.
 5. **Re-simulation** with the winner, or the two winners combined when adding the second is
-   itself significant; RMS before/after per channel and the distance error.
+   itself significant (after a car winner every sensor cause is tried on top of it); RMS before/after per channel and the distance error.
 """
 from __future__ import annotations
 
@@ -35,23 +37,28 @@ import numpy as np
 import pandas as pd
 
 from .correlate import (align, channel_stats, check_measured, headline, model_lap,
-                        plot_overlays, scaled_elevation)
+                        plot_overlays)
 from .effects import CATALOGUE, Effect, effect_available
 from .errors import InputError
 from .logs import G
 
 # A (docs/assumptions.d/diagnosis.md): model tolerance per channel (what the nuisances of a
 # real car - +-0.5 % mass, +-1 % Cd, driver scatter - may leave) and the objective weights.
-TOLERANCE = {"speed_mps": 0.25, "ax_mps2": 0.06 * G, "ay_mps2": 0.06 * G}
+# Steering (at the wheel): 1 deg, ten times the string pot's noise (a clean lap leaves
+# about a third of it after smoothing).
+TOLERANCE = {"speed_mps": 0.25, "ax_mps2": 0.06 * G, "ay_mps2": 0.06 * G,
+             "steering_wheel_angle_rad": math.radians(1.0)}
 # A: a whole-lap offset (mean residual) larger than this is a discrepancy on its own
 BIAS_TOLERANCE = {"ax_mps2": 0.015 * G, "ay_mps2": 0.015 * G}
-OBJECTIVE = ("speed_mps", "ax_mps2", "ay_mps2")
+OBJECTIVE = ("speed_mps", "ax_mps2", "ay_mps2", "steering_wheel_angle_rad")
 SMOOTH_M = 30.0
 CORRELATION_M = 20.0
 MIN_RUN_M = 10.0
 MERGE_GAP_M = 20.0
 MAX_FITTED = 3
-FIT_ITERATIONS = 2
+FIT_ITERATIONS = 3          # Jacobians (k + 1 simulations or more each) per fit, at most
+FIT_TOL = 2e-3              # stop when the step is below this fraction of the range
+FIT_STEP = 0.03             # forward-difference step of the fit's Jacobian (fraction of the range)
 P_SIGNIFICANT = 1e-3
 EXPLAINED_FRACTION = 0.5
 
@@ -68,6 +75,7 @@ class Baseline:
     model: pd.DataFrame
     al: pd.DataFrame
     evaluations: list = field(default_factory=list)
+    cache: dict = field(default_factory=dict)
 
 
 def _smooth(x: np.ndarray, n: int) -> np.ndarray:
@@ -149,12 +157,6 @@ def objective(al: pd.DataFrame) -> tuple[float, int]:
     return sse, max(int(n * step / CORRELATION_M), 2)
 
 
-def _residual_vector(al: pd.DataFrame, channels=OBJECTIVE) -> np.ndarray:
-    parts = [(al[f"meas_{c}"].to_numpy() - al[f"model_{c}"].to_numpy()) / TOLERANCE[c]
-             for c in channels if f"meas_{c}" in al]
-    return np.concatenate(parts) if parts else np.zeros(0)
-
-
 # ----------------------------------------------------------------------------------------
 # Evaluation helpers
 # ----------------------------------------------------------------------------------------
@@ -170,88 +172,302 @@ def export_model(base: Baseline, sim_log: pd.DataFrame, sensor_ov: Mapping[str, 
     return export_log(sim_log, rate_hz=base.rate_hz, noise=False, params=_logger(sensor_ov))
 
 
+def residual(base: Baseline, al: pd.DataFrame) -> np.ndarray:
+    """Tolerance-normalised residual (measured - model) of the objective channels on the
+    baseline's distance grid (a model that ends short holds its last residual)."""
+    s0 = base.al["s_m"].to_numpy()
+    s = al["s_m"].to_numpy()
+    parts = []
+    for c in OBJECTIVE:
+        if f"meas_{c}" in al and f"meas_{c}" in base.al:
+            r = (al[f"meas_{c}"].to_numpy() - al[f"model_{c}"].to_numpy()) / TOLERANCE[c]
+            parts.append(np.interp(s0, s, r))
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def _key(car_ov: Mapping[str, float]) -> tuple:
+    return tuple(sorted((k, round(float(v), 9)) for k, v in car_ov.items()))
+
+
 def evaluate(base: Baseline, car_ov: Mapping[str, float], sensor_ov: Mapping[str, float],
              sim_log: pd.DataFrame | None = None):
-    """(aligned frame, sse, sim_log) of the model with these overrides (simulates if needed)."""
+    """(aligned frame, sse, sim_log) of the model with these overrides (simulates if needed;
+    simulations are cached per set of car overrides)."""
     if sim_log is None:
-        ov = dict(base.overrides)
-        ov.update(car_ov)
-        res = model_lap(car=base.car, track=base.track, overrides=ov, duration_s=base.duration_s)
-        sim_log = res.log
-        base.evaluations.append({"overrides": dict(car_ov), "status": res.status,
-                                 "wall_s": res.wall_s})
+        k = _key(car_ov)
+        if k not in base.cache:
+            ov = dict(base.overrides)
+            ov.update(car_ov)
+            res = model_lap(car=base.car, track=base.track, overrides=ov, duration_s=base.duration_s)
+            base.evaluations.append({"overrides": dict(car_ov), "status": res.status,
+                                     "wall_s": res.wall_s})
+            base.cache[k] = res.log
+        sim_log = base.cache[k]
     model = export_model(base, sim_log, sensor_ov)
     al = align(base.measured, model)
-    return al, objective(al)[0], sim_log
-
-
-def qss_speed(base: Baseline, car_ov: Mapping[str, float]) -> np.ndarray:
-    """QSS target speed (m/s) on ``track.s`` of the car with overrides (elevation fallback)."""
-    from .car import load_car
-    from .effects import key_exists
-    from .simulate import _limits
-    from .speed_profile import GGVEnvelope, speed_profile
-
-    ov = dict(base.overrides)
-    ov.update(car_ov)
-    scale = ov.get("environment.elevation_scale", 0.0)
-    track = base.track
-    if not key_exists("environment.elevation_scale"):
-        ov.pop("environment.elevation_scale", None)
-    track = scaled_elevation(track, scale)
-    car = load_car(base.car, ov)
-    env = GGVEnvelope.from_car(car)
-    return speed_profile(track, env, _limits("validation"))[1]
-
-
-def _on_grid(base: Baseline, v_track: np.ndarray, s_grid: np.ndarray) -> np.ndarray:
-    tr = base.track
-    return np.interp(s_grid % tr.length, np.append(tr.s, tr.length), np.append(v_track, v_track[0]))
+    r = residual(base, al)
+    return al, float(r @ r), sim_log
 
 
 def _test_value(p) -> float:
-    span = (p.hi - p.nominal) if p.hi > p.nominal else (p.lo - p.nominal)
-    if p.unit == "deg":
-        return p.nominal + 90.0
-    return p.nominal + 0.5 * span
+    """The screening value: half-way from nominal to the farther range end."""
+    far = p.hi if (p.hi - p.nominal) >= (p.nominal - p.lo) else p.lo
+    return p.nominal + 0.5 * (far - p.nominal)
+
+
+# Car causes are fitted in a parameter space u where the response is close to linear: the
+# wind as its (x, y) velocity components (at zero wind its direction has no gradient).
+def _is_wind(effect: Effect) -> bool:
+    return any(p.unit == "deg" for p in effect.fitted)
+
+
+def _u_of(effect: Effect, theta: Mapping[str, float]) -> np.ndarray:
+    if _is_wind(effect):
+        sp, dg = (theta[p.key] for p in effect.fitted)
+        a = math.radians(dg)
+        return np.array([sp * math.cos(a), sp * math.sin(a)])
+    return np.array([theta[p.key] for p in effect.fitted], float)
+
+
+def _theta_of(effect: Effect, u: np.ndarray) -> dict[str, float]:
+    if _is_wind(effect):
+        ps, pd_ = effect.fitted
+        sp = float(min(math.hypot(u[0], u[1]), ps.hi))
+        dg = math.degrees(math.atan2(u[1], u[0])) % 360.0 if sp > 0 else pd_.nominal
+        return {ps.key: sp, pd_.key: dg}
+    return {p.key: float(min(max(x, p.lo), p.hi)) for p, x in zip(effect.fitted, u)}
+
+
+def _u_clip(effect: Effect, u: np.ndarray) -> np.ndarray:
+    if _is_wind(effect):
+        hi = effect.fitted[0].hi
+        n = math.hypot(u[0], u[1])
+        return u * (hi / n) if n > hi else u
+    return np.array([min(max(x, p.lo), p.hi) for p, x in zip(effect.fitted, u)])
+
+
+def _u_scale(effect: Effect) -> np.ndarray:
+    if _is_wind(effect):
+        return np.full(2, effect.fitted[0].hi)
+    return np.array([p.hi - p.lo for p in effect.fitted], float)
+
+
+def _u_probes(effect: Effect, u0: np.ndarray) -> list[np.ndarray]:
+    """Screening points about ``u0``: each component half-way to either range end (the wind:
+    +-half its range in each velocity component)."""
+    out = []
+    if _is_wind(effect):
+        h = 0.5 * effect.fitted[0].hi
+        for i in range(2):
+            for sg in (1.0, -1.0):
+                u = u0.copy()
+                u[i] += sg * h
+                out.append(_u_clip(effect, u))
+        return out
+    for i, p in enumerate(effect.fitted):
+        for end in (p.hi, p.lo):
+            u = u0.copy()
+            u[i] = u0[i] + 0.5 * (end - u0[i])
+            if abs(u[i] - u0[i]) > 1e-9 * (p.hi - p.lo):
+                out.append(u)
+    return out
+
+
+@dataclass
+class _Point:
+    u: np.ndarray
+    r: np.ndarray
+    sse: float
+    al: pd.DataFrame
+    log: pd.DataFrame
+
+
+def _car_point(base: Baseline, effect: Effect, u: np.ndarray, car_fixed: Mapping[str, float]) -> _Point:
+    ov = dict(car_fixed)
+    ov.update(_theta_of(effect, u))
+    al, sse, log = evaluate(base, ov, {})
+    return _Point(np.asarray(u, float), residual(base, al), sse, al, log)
+
+
+def _jacobian(pts: list[_Point], scale: np.ndarray) -> tuple[np.ndarray, _Point]:
+    """dr/du (scaled u) by least squares through the best point and its nearest others."""
+    best = min(pts, key=lambda p: p.sse)
+    k = len(scale)
+    others = sorted((p for p in pts if p is not best),
+                    key=lambda p: float(np.linalg.norm((p.u - best.u) / scale)))[:2 * k]
+    dU = np.array([(p.u - best.u) / scale for p in others])
+    dR = np.array([p.r - best.r for p in others])
+    J, *_ = np.linalg.lstsq(dU, dR, rcond=None)
+    return J.T, best
+
+
+def _gn_step(J: np.ndarray, r: np.ndarray, radius: float) -> tuple[np.ndarray, float]:
+    """(scaled step, predicted SSE drop) minimising |r + J du| within ``radius``."""
+    du, *_ = np.linalg.lstsq(J, -r, rcond=None)
+    n = float(np.linalg.norm(du))
+    if n > radius:
+        du *= radius / n
+    return du, float(r @ r - np.sum((r + J @ du) ** 2))
+
+
+def _quad_terms(x: np.ndarray) -> np.ndarray:
+    k = len(x)
+    cross = [x[i] * x[j] for i in range(k) for j in range(i + 1, k)]
+    return np.concatenate([[1.0], x, 0.5 * x * x, cross])
+
+
+def _quad_model(pts: list[_Point], scale: np.ndarray, centre: np.ndarray):
+    """A quadratic response surface of the SSE in scaled u about ``centre`` through the
+    points nearest to it (weighted by distance): (value, gradient, Hessian)."""
+    k = len(scale)
+    ncoef = 1 + 2 * k + k * (k - 1) // 2
+    X = [(p.u - centre) / scale for p in pts]
+    d = np.array([float(np.linalg.norm(x)) for x in X])
+    idx = np.argsort(d)[:max(ncoef + 2, ncoef)]
+    if len(idx) < ncoef:
+        return None
+    rho = max(float(np.sort(d[idx])[min(ncoef - 1, len(idx) - 1)]), 1e-6)
+    w = 1.0 / (1.0 + (d[idx] / rho) ** 2)
+    A = np.array([_quad_terms(X[i]) for i in idx]) * w[:, None]
+    y = np.array([pts[i].sse for i in idx]) * w
+    c, *_ = np.linalg.lstsq(A, y, rcond=None)
+    g = c[1:1 + k]
+    H = np.diag(c[1 + k:1 + 2 * k])
+    m = 1 + 2 * k
+    for i in range(k):
+        for j in range(i + 1, k):
+            H[i, j] = H[j, i] = c[m]
+            m += 1
+    return float(c[0]), g, H
+
+
+def _quad_min(effect, pts, scale, centre, radius):
+    """(u of the model minimum within ``radius`` of ``centre``, predicted SSE there)."""
+    q = _quad_model(pts, scale, centre)
+    if q is None:
+        return centre, min(p.sse for p in pts)
+    f0, g, H = q
+    k = len(scale)
+    cands = []
+    try:
+        ev = np.linalg.eigvalsh(H)
+        if ev.min() > 0:
+            cands.append(np.linalg.solve(H, -g))
+    except np.linalg.LinAlgError:
+        pass
+    # and the boundary of the trust region in a fan of directions (k <= 2)
+    if k == 1:
+        cands += [np.array([radius]), np.array([-radius])]
+    else:
+        cands += [radius * np.array([math.cos(a), math.sin(a)]) for a in np.linspace(0, 2 * math.pi, 36, endpoint=False)]
+    best, fbest = centre, f0
+    for x in cands:
+        n = float(np.linalg.norm(x))
+        if n > radius:
+            x = x * (radius / n)
+        u = _u_clip(effect, centre + x * scale)
+        xx = (u - centre) / scale
+        f = f0 + float(g @ xx) + 0.5 * float(xx @ H @ xx)
+        if f < fbest:
+            best, fbest = u, f
+    return best, fbest
+
+
+def _probe_points(base: Baseline, effect: Effect, u0, car_fixed, p0=None) -> list[_Point]:
+    """The point ``u0`` and the probes about it (2-parameter causes: one more towards the
+    better side of each component, for the cross term)."""
+    scale = _u_scale(effect)
+    pts = [p0 or _car_point(base, effect, u0, car_fixed)]
+    pts += [_car_point(base, effect, u, car_fixed) for u in _u_probes(effect, u0)]
+    if len(scale) == 2:
+        q = _quad_model(pts, scale, u0)
+        sg = -np.sign(q[1]) if q is not None else np.ones(2)
+        sg[sg == 0] = 1.0
+        h = np.array([max(abs(p.u[0] - u0[0]) for p in pts), max(abs(p.u[1] - u0[1]) for p in pts)])
+        pts.append(_car_point(base, effect, _u_clip(effect, u0 + sg * h), car_fixed))
+    return pts
+
+
+def _screen_car(base: Baseline, effect: Effect) -> tuple[dict, float, list[_Point]]:
+    """Probes on both sides of nominal (full simulations), a quadratic SSE surface through
+    them and its minimum in the range: first magnitude and predicted SSE drop."""
+    theta0 = {p.key: p.nominal for p in effect.fitted}
+    u0 = _u_of(effect, theta0)
+    scale = _u_scale(effect)
+    r0 = residual(base, base.al)
+    pts = _probe_points(base, effect, u0, {}, _Point(u0, r0, float(r0 @ r0), base.al, base.sim_log))
+    p0 = pts[0]
+    u1, f1 = _quad_min(effect, pts, scale, u0, 0.5)
+    bestp = min(pts, key=lambda p: p.sse)
+    if bestp.sse < f1:
+        u1, f1 = bestp.u, bestp.sse
+    # The quadratic extrapolates badly where one side of nominal changes the lap a lot more
+    # than the other; the drop seen at a probe is a sure lower bound, so the prediction is
+    # capped at twice it.
+    seen = p0.sse - bestp.sse
+    return _theta_of(effect, u1), min(p0.sse - max(f1, 0.0), 2.0 * max(seen, 0.0)), pts
+
+
+def _fit_car(base: Baseline, effect: Effect, pts: list[_Point], car_fixed, iterations: int) -> tuple:
+    """Levenberg-Marquardt-like Gauss-Newton on the residual vector with the full simulation
+    in the loop: from the best point so far, a forward-difference Jacobian (one simulation
+    per parameter, :data:`FIT_STEP` of the range), a step inside a trust region (scaled
+    units), halved on failure. ``iterations`` Jacobians at most."""
+    scale = _u_scale(effect)
+    k = len(scale)
+    radius = 0.25
+    best = min(pts, key=lambda p: p.sse)
+    J = None
+    for _ in range(iterations):
+        cols = []
+        for i in range(k):
+            h = np.zeros(k)
+            h[i] = FIT_STEP
+            u = _u_clip(effect, best.u + h * scale)
+            if float(np.linalg.norm((u - best.u) / scale)) < 0.5 * FIT_STEP:
+                u = _u_clip(effect, best.u - h * scale)
+            q = _car_point(base, effect, u, car_fixed)
+            pts.append(q)
+            cols.append((q.r - best.r) / ((u - best.u) / scale)[i])
+        J = np.column_stack(cols)
+        improved = False
+        for _try in range(2):
+            du, pred = _gn_step(J, best.r, radius)
+            u = _u_clip(effect, best.u + du * scale)
+            step = float(np.linalg.norm((u - best.u) / scale))
+            if step < FIT_TOL or pred <= 1e-4 * best.sse:
+                break
+            new = _car_point(base, effect, u, car_fixed)
+            pts.append(new)
+            if new.sse < best.sse:
+                improved = True
+                ratio = (best.sse - new.sse) / max(pred, 1e-12)
+                best = new
+                radius = max(2.0 * step, radius) if ratio > 0.5 else max(step, 0.02)
+                break
+            radius = 0.5 * step
+        if not improved:
+            break
+    best = min(pts, key=lambda p: p.sse)
+    if J is None:
+        J, best = _jacobian(pts, scale)
+    return best, J, pts
 
 
 # ----------------------------------------------------------------------------------------
 # Screening and fitting
 # ----------------------------------------------------------------------------------------
-def _qss_columns(base: Baseline, effect: Effect, theta: Mapping[str, float], s_grid, car_fixed):
-    """Jacobian columns (speed / tolerance per unit parameter) from the QSS model at theta."""
-    ov0 = dict(car_fixed)
-    ov0.update(theta)
-    v0 = _on_grid(base, qss_speed(base, ov0), s_grid)
-    cols = []
-    for p in effect.fitted:
-        d = _test_value(p) - p.nominal
-        h = 0.5 * d if abs(theta[p.key] + 0.5 * d - p.nominal) <= abs(p.hi - p.lo) else -0.5 * d
-        val = min(max(theta[p.key] + h, p.lo), p.hi)
-        if val == theta[p.key]:
-            val = min(max(theta[p.key] - h, p.lo), p.hi)
-        ov = dict(ov0)
-        ov[p.key] = val
-        v1 = _on_grid(base, qss_speed(base, ov), s_grid)
-        cols.append((v1 - v0) / (val - theta[p.key]) / TOLERANCE["speed_mps"])
-    return np.column_stack(cols)
-
-
-def _export_columns(base: Baseline, effect: Effect, theta, sim_log, al_channels):
+def _export_columns(base: Baseline, effect: Effect, theta, sim_log):
     al0 = align(base.measured, export_model(base, sim_log, theta))
-    r0 = _residual_vector(al0, al_channels)
+    r0 = residual(base, al0)
     cols = []
     for p in effect.fitted:
         h = 0.02 * (p.hi - p.lo)
         th = dict(theta)
         th[p.key] = theta[p.key] + h if theta[p.key] + h <= p.hi else theta[p.key] - h
-        al1 = align(base.measured, export_model(base, sim_log, th))
-        r1 = _residual_vector(al1, al_channels)
-        n = min(len(r0), len(r1))
-        cols.append(-(r1[:n] - r0[:n]) / (th[p.key] - theta[p.key]))
-    n = min(len(c) for c in cols)
-    return np.column_stack([c[:n] for c in cols]), r0[:n]
+        r1 = residual(base, align(base.measured, export_model(base, sim_log, th)))
+        cols.append(-(r1 - r0) / (th[p.key] - theta[p.key]))
+    return np.column_stack(cols), r0
 
 
 def _lstsq_step(J, r, effect, theta):
@@ -259,8 +475,6 @@ def _lstsq_step(J, r, effect, theta):
     new = {}
     for p, da in zip(effect.fitted, a):
         new[p.key] = float(min(max(theta[p.key] + da, p.lo), p.hi))
-        if p.unit == "deg":
-            new[p.key] = float(theta[p.key] + da) % 360.0
     pred = float(np.sum(r * r) - np.sum((r - J @ a) ** 2))
     return new, pred
 
@@ -284,37 +498,44 @@ def _sensor_search(base: Baseline, effect: Effect, sim_log, fixed_sensor=None) -
     return {p.key: x}, fx
 
 
-def screen(base: Baseline) -> list[dict]:
-    """Predicted SSE drop and first magnitude of every available cause (cheap models)."""
-    s_grid = base.al["s_m"].to_numpy()
-    r_v = (base.al["meas_speed_mps"] - base.al["model_speed_mps"]).to_numpy() / TOLERANCE["speed_mps"]
+def screen(base: Baseline, progress=None) -> list[dict]:
+    """Predicted SSE drop and first magnitude of every available cause: car causes from one
+    full simulation per parameter (a secant Jacobian on all objective channels), sensor
+    causes on re-exports of the baseline log."""
+    say = progress or (lambda msg: None)
+    sse0 = float(np.sum(residual(base, base.al) ** 2))
     out = []
     for e in CATALOGUE:
         if not effect_available(e):
             continue
         theta0 = {p.key: p.nominal for p in e.fitted}
+        pts = None
         try:
             if e.target == "car":
-                J = _qss_columns(base, e, theta0, s_grid, {})
-                theta, pred = _lstsq_step(J, r_v, e, theta0)
+                say(f"screening {e.name}")
+                theta, pred, pts = _screen_car(base, e)
             elif len(e.fitted) == 1:
                 theta, sse1 = _sensor_search(base, e, base.sim_log)
-                pred = objective(base.al)[0] - sse1
+                pred = sse0 - sse1
             else:
-                J, r = _export_columns(base, e, theta0, base.sim_log, OBJECTIVE)
+                J, r = _export_columns(base, e, theta0, base.sim_log)
                 theta, pred = _lstsq_step(J, r, e, theta0)
         except InputError as exc:
             out.append({"name": e.name, "predicted_sse_drop": 0.0, "theta": theta0,
                         "error": str(exc)})
             continue
-        out.append({"name": e.name, "predicted_sse_drop": pred, "theta": theta})
+        out.append({"name": e.name, "predicted_sse_drop": pred, "theta": theta, "points": pts})
     out.sort(key=lambda c: -c["predicted_sse_drop"])
     return out
 
 
 def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
-               car_fixed: Mapping[str, float] | None = None) -> dict:
-    """Fit ``effect`` with the simulation in the loop (sensor causes on re-exports)."""
+               car_fixed: Mapping[str, float] | None = None, points=None) -> dict:
+    """Fit ``effect`` with the simulation in the loop (sensor causes on re-exports).
+
+    Car causes: Gauss-Newton on the full simulation (our driver on the QSS profile of the
+    candidate car) from the screening points (``points``; simulated afresh about
+    ``car_fixed`` when other causes are held), :data:`FIT_ITERATIONS` simulations at most."""
     car_fixed = dict(car_fixed or {})
     theta = dict(theta0)
     history = []
@@ -324,41 +545,46 @@ def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
             theta, _ = _sensor_search(base, effect, sim_log)
         else:
             for _ in range(4):
-                J, r = _export_columns(base, effect, theta, sim_log, OBJECTIVE)
+                J, r = _export_columns(base, effect, theta, sim_log)
                 theta, _ = _lstsq_step(J, r, effect, theta)
         al, sse, _ = evaluate(base, car_fixed, theta, sim_log)
         history.append((dict(theta), sse))
         best = (sse, dict(theta), al, sim_log)
-        J, r = _export_columns(base, effect, theta, sim_log, OBJECTIVE)
+        J, r = _export_columns(base, effect, theta, sim_log)
+        scale = np.ones(len(effect.fitted))
     else:
-        best = None
-        for it in range(FIT_ITERATIONS):
-            ov = dict(car_fixed)
-            ov.update(theta)
-            al, sse, sim_log = evaluate(base, ov, {})
-            history.append((dict(theta), sse))
-            if best is None or sse < best[0]:
-                best = (sse, dict(theta), al, sim_log)
-            if it == FIT_ITERATIONS - 1:
-                break
-            r = _residual_vector(al, ("speed_mps",))
-            J = _qss_columns(base, effect, theta, al["s_m"].to_numpy(), car_fixed)
-            n = min(len(r), J.shape[0])
-            theta, _ = _lstsq_step(J[:n], r[:n], effect, theta)
-        sse, theta, al, sim_log = best
-        r = _residual_vector(al, ("speed_mps",))
-        J = _qss_columns(base, effect, theta, al["s_m"].to_numpy(), car_fixed)
-        n = min(len(r), J.shape[0])
-        J, r = J[:n], r[:n]
+        if points is None or car_fixed:
+            points = _probe_points(base, effect, _u_of(effect, theta), car_fixed)
+        else:
+            points = list(points)
+            # the screening estimate itself
+            u = _u_of(effect, theta)
+            if not any(np.allclose(u, p.u) for p in points):
+                points.append(_car_point(base, effect, u, car_fixed))
+        pbest, Jd, points = _fit_car(base, effect, points, car_fixed,
+                                     FIT_ITERATIONS)
+        history = [(_theta_of(effect, p.u), p.sse) for p in points]
+        theta = _theta_of(effect, pbest.u)
+        best = (pbest.sse, theta, pbest.al, pbest.log)
+        scale = _u_scale(effect)
+        J, r = -Jd, pbest.r
     # uncertainty from the linearised problem with the effective sample count
+    al = best[2]
     step = float(al["s_m"].iloc[1] - al["s_m"].iloc[0]) if len(al) > 1 else 1.0
     k = len(effect.fitted)
     s2 = float(np.sum(r * r)) / max(len(r) - k, 1)
     try:
         cov = np.linalg.inv(J.T @ J) * s2 * max(CORRELATION_M / step, 1.0)
-        unc = {p.key: float(math.sqrt(max(cov[i, i], 0.0))) for i, p in enumerate(effect.fitted)}
+        sd_u = np.sqrt(np.maximum(np.diag(cov), 0.0)) * scale
+        if _is_wind(effect):
+            sp = max(best[1][effect.fitted[0].key], 1e-9)
+            unc = {effect.fitted[0].key: float(np.hypot(*sd_u) / math.sqrt(2.0)),
+                   effect.fitted[1].key: float(math.degrees(np.hypot(*sd_u) / math.sqrt(2.0) / sp))}
+        else:
+            unc = {p.key: float(sd_u[i]) for i, p in enumerate(effect.fitted)}
     except np.linalg.LinAlgError:
         unc = {p.key: math.nan for p in effect.fitted}
+    theta = best[1]
     return {"name": effect.name, "theta": theta, "uncertainty": unc, "sse": best[0],
             "al": best[2], "sim_log": best[3], "history": history,
             "sensor": dict(theta) if effect.target == "sensor" else {},
@@ -423,14 +649,16 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
     result = {"verdict": "no_significant_discrepancy", "discrepancies": disc, "causes": [],
               "screening": [], "unavailable_causes": unavailable, "notes": notes,
               "baseline_sse": sse0, "n_effective": n_eff, "mode": "qss",
-              "mode_note": "our driver on the QSS profile of each candidate car; the measured "
-                           "lap is compared after the same logger model, aligned by odometer"}
+              "mode_note": "our driver on the QSS profile of each candidate car, full simulation "
+                           "for every car cause (screening and fit); sensor causes on re-exports "
+                           "of the simulated log; the measured lap is compared after the same "
+                           "logger model, aligned by odometer"}
     winners: list[dict] = []
     al_after = base.al
     sim_after = res.log
     if disc:
         say("screening")
-        scr = screen(base)
+        scr = screen(base, say)
         result["screening"] = [{"name": c["name"], "predicted_sse_drop": c["predicted_sse_drop"],
                                 "theta": c["theta"]} for c in scr]
         top = [c for c in scr if c["predicted_sse_drop"] > 0.0]
@@ -441,7 +669,7 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
         for c in top:
             e = next(x for x in CATALOGUE if x.name == c["name"])
             say(f"fitting {e.name}")
-            f = fit_effect(base, e, c["theta"])
+            f = fit_effect(base, e, c["theta"], points=c.get("points"))
             k = len(e.fitted)
             f["k"] = k
             f["aic"] = n_eff * math.log(max(f["sse"], 1e-12) / n_eff) + 2 * k
@@ -455,6 +683,33 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
             winners = [sig[0]]
             al_after, sim_after = sig[0]["al"], sig[0]["sim_log"]
             best_sse = sig[0]["sse"]
+            if sig[0]["effect"].target == "car":
+                # sensor causes are cheap (re-exports): try each on top of the car winner and
+                # keep the best as the second candidate when it beats the fitted runner-up
+                cands = []
+                for e in CATALOGUE:
+                    if e.target != "sensor" or not effect_available(e):
+                        continue
+                    comb = fit_effect(base, e, {p.key: p.nominal for p in e.fitted},
+                                      car_fixed=sig[0]["car"])
+                    cands.append((comb["sse"], e))
+                runner = None
+                if len(sig) > 1:
+                    runner = sig[1]
+                if cands:
+                    sse_b, e_b = min(cands, key=lambda c: c[0])
+                    if runner is None or (e_b.name != runner["name"] and runner["effect"].target == "car"
+                                          and sse_b < fit_effect(base, runner["effect"], runner["theta"],
+                                                                 car_fixed=sig[0]["car"])["sse"]):
+                        f = next((x for x in fits if x["name"] == e_b.name), None)
+                        if f is None:
+                            f = fit_effect(base, e_b, {p.key: p.nominal for p in e_b.fitted})
+                            f["k"] = len(e_b.fitted)
+                            f["aic"] = n_eff * math.log(max(f["sse"], 1e-12) / n_eff) + 2 * f["k"]
+                            f["p_value"] = _f_test(sse0, f["sse"], f["k"], n_eff)
+                            f["effect"] = e_b
+                            fits.append(f)
+                        sig = [sig[0], f] + [x for x in sig[1:] if x is not f]
             if len(sig) > 1:
                 a, b = sig[0], sig[1]
                 say(f"combining {a['name']} + {b['name']}")
@@ -483,6 +738,8 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
             e = f["effect"]
             result["causes"].append({
                 "name": e.name, "target": e.target,
+                "mode": ("qss driver, full simulation in the loop" if e.target == "car"
+                         else "re-export of the simulated log"),
                 "parameters": {p.key: {"value": f["theta"][p.key], "uncertainty": f["uncertainty"][p.key],
                                        "unit": p.unit, "nominal": p.nominal, "range": [p.lo, p.hi]}
                                for p in e.fitted},
@@ -490,7 +747,7 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
                 "evidence": {"sse_before": sse0, "sse_after": f["sse"],
                              "sse_drop_pct": 100.0 * (1.0 - f["sse"] / sse0) if sse0 > 0 else 0.0,
                              "aic": f["aic"], "delta_aic": f["aic"] - aic0, "p_value": f["p_value"],
-                             "significant": f in sig, "winner": any(f is w for w in winners),
+                             "significant": f["p_value"] < P_SIGNIFICANT and f["sse"] < sse0, "winner": any(f is w for w in winners),
                              "signature": e.signature,
                              "simulations": sum(1 for _ in f["history"]) if e.target == "car" else 0}})
         # winners first, then by AIC
@@ -506,6 +763,8 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
             result["verdict"] = "unexplained"
     before = channel_stats(base.al)
     after = channel_stats(al_after)
+    result["lateral_signature"] = {"baseline": lateral_signature(base.al, track),
+                                   "extended": lateral_signature(al_after, track)}
     result["rms_before"] = {c: v["rms"] for c, v in before.items()}
     result["rms_after"] = {c: after[c]["rms"] for c in before if c in after}
     result["gain_pct"] = {c: (100.0 * (1.0 - result["rms_after"][c] / result["rms_before"][c])
@@ -525,6 +784,22 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
     if out_dir is not None:
         _write_outputs(result, base, al_after, Path(out_dir), ov)
     return result
+
+
+def lateral_signature(al: pd.DataFrame, track) -> dict:
+    """Mean steering (rad) and ay (m/s^2) residual (measured - model) in left-hand corners,
+    right-hand corners and on the straights: a lateral tyre bias shows as opposite signs in
+    left and right corners and an offset on the straights (``tyre_asymmetry``)."""
+    s = al["s_m"].to_numpy()
+    k = np.interp(s % track.length, track.s, track.curvature)
+    zones = {"left": k > 0.005, "right": k < -0.005, "straight": np.abs(k) < 0.002}
+    out = {}
+    for c in ("steering_wheel_angle_rad", "ay_mps2"):
+        if f"meas_{c}" not in al:
+            continue
+        r = al[f"meas_{c}"].to_numpy() - al[f"model_{c}"].to_numpy()
+        out[c] = {z: (float(np.mean(r[m])) if m.any() else math.nan) for z, m in zones.items()}
+    return out
 
 
 def _disc_sse(al: pd.DataFrame, disc: list[dict]) -> float:

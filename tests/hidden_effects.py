@@ -10,6 +10,10 @@ from lmp2drake.logs import write_motec_csv
 
 CAR = "lmp2-2sds"
 LAP_S = 25.0          # a short lap: start line, turn 1, the hairpin and the climb out of it
+# Causes whose effect on the 25 s lap is below the nuisances and the logger noise get a full
+# lap (the fast sweeper and the main straight, where downforce acts most):
+# docs/diagnosis.md gives the numbers.
+LAP_S_BY_EFFECT = {"downforce": 62.0}
 
 
 def draw_magnitude(name: str, rng) -> dict[str, float]:
@@ -26,8 +30,15 @@ def draw_magnitude(name: str, rng) -> dict[str, float]:
     return out
 
 
-def make_measured(tmp_path, causes: dict[str, dict[str, float]], seed: int):
-    """Truth lap with ``causes`` ({name: {key: value}}), nuisances, 20 Hz MoTeC CSV with noise."""
+def lap_s(causes) -> float:
+    """The truth-lap duration (s) for these causes (the longest any of them needs)."""
+    return max([LAP_S] + [LAP_S_BY_EFFECT.get(n, LAP_S) for n in causes])
+
+
+def make_measured(tmp_path, causes: dict[str, dict[str, float]], seed: int,
+                  duration_s: float | None = None):
+    """Truth lap with ``causes`` ({name: {key: value}}), nuisances, 20 Hz MoTeC CSV with noise;
+    ``duration_s`` defaults to :func:`lap_s`."""
     rng = np.random.default_rng(seed)
     car_ov, sensor_ov = {}, {}
     for name, mag in causes.items():
@@ -36,7 +47,7 @@ def make_measured(tmp_path, causes: dict[str, dict[str, float]], seed: int):
     nuis_mass = 960.0 * (1.0 + rng.uniform(-0.005, 0.005))
     car_ov["chassis.mass_kg"] = nuis_mass
     car_ov["aero.cd_scale"] = car_ov.get("aero.cd_scale", 1.0) * (1.0 + rng.uniform(-0.01, 0.01))
-    res = model_lap(car=CAR, track=_track(), overrides=car_ov, duration_s=LAP_S)
+    res = model_lap(car=CAR, track=_track(), overrides=car_ov, duration_s=duration_s or lap_s(causes))
     assert res.status == "ok", res.failure
     lp = logger_params(sensor_ov)
     df = export_log(res.log, rate_hz=20.0, noise=True, seed=seed, params=lp)

@@ -1,5 +1,6 @@
 """Diagnosis finds a hidden effect blind (issue 7): the diagnosis sees only the MoTeC CSV,
-the baseline car and the track. Laps are 25 s (docs/diagnosis.md) to keep the default run short."""
+the baseline car and the track. Laps are 25 s (docs/diagnosis.md) to keep the default run short;
+downforce gets the full 62 s lap (hidden_effects.LAP_S_BY_EFFECT)."""
 from __future__ import annotations
 
 import json
