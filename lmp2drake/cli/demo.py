@@ -1,6 +1,8 @@
 """``lmp2drake demo``: the main job on the bundled defaults (what ``make demo`` runs).
 
-Simulates a lap of Zwartkops with the 3 SDS car and the validation driver, writing its log,
+Simulates a lap of Zwartkops with the 3 SDS car and the validation driver on the smooth road
+without elevation (the dissertation's validation set-up, chapter 4: at the validation limits
+the car spins over the turn-6 crest when the elevation is on, see the README), writing its log,
 Meshcat recording, plots and summary into ``--out``, and the car reports of both cars.
 """
 from __future__ import annotations
@@ -31,10 +33,11 @@ def _demo(args) -> int:
         print()
         (out / f"{name}-report.json").write_text(json.dumps(report, indent=2) + "\n")
     lap = argparse.Namespace(car="lmp2-3sds", track="zwartkops", duration_s=args.duration_s,
-                             driver="validation", road="smooth", no_elevation=False, seed=0,
+                             driver="validation", road="smooth", no_elevation=True, seed=0,
                              overrides=[], no_recording=False, no_plots=False, out=str(out / "lap"))
     summary = run_lap(lap)
-    print(f"lap of Zwartkops, 3 SDS car, {args.duration_s:g} s: status {summary['status']}, "
+    print(f"lap of Zwartkops (no elevation), 3 SDS car, validation driver, {args.duration_s:g} s: "
+          f"status {summary['status']}, "
           f"{summary.get('distance_m', float('nan')):.1f} m, "
           f"vmax {summary.get('v_max_kph', float('nan')):.1f} km/h, "
           f"vmin {summary.get('v_min_kph', float('nan')):.1f} km/h, "
