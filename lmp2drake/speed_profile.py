@@ -411,28 +411,28 @@ def speed_profile(track, envelope: GGVEnvelope, limits: DriverLimits, *,
     def lerp(t, j, w):
         return t[j] + (t[j + 1] - t[j]) * w
 
+    def ellipse(i, v):
+        """(table index, weight, share of the friction ellipse left for ax) at sample i, v."""
+        j, w = lookup(v)
+        lam = cgl[i] + v * v * kvl[i]
+        aym = lerp(ay_t, j, w) * (lam if lam > MIN_LOAD_FACTOR else MIN_LOAD_FACTOR)
+        e = (v * v * kap[i] / fcl[i]) / aym if aym > 0.0 else 1.0
+        return j, w, (math.sqrt(1.0 - e * e) if e < 1.0 else 0.0)
+
     def accel(i):
-        k, f, gs, cg, qv = kap[i], fcl[i], g_sin[i], cgl[i], kvl[i]
+        gs = g_sin[i]
 
         def a(v):
-            j, w = lookup(v)
-            lam = cg + v * v * qv
-            aym = lerp(ay_t, j, w) * (lam if lam > MIN_LOAD_FACTOR else MIN_LOAD_FACTOR)
-            e = (v * v * k / f) / aym if aym > 0.0 else 1.0
-            el = math.sqrt(1.0 - e * e) if e < 1.0 else 0.0
+            j, w, el = ellipse(i, v)
             a0 = (min(lerp(fe_t, j, w), lerp(fdt_t, j, w)) - lerp(fr_t, j, w)) / m
             return fd * (a0 * el if a0 > 0.0 else a0) - gs
         return a
 
     def decel(i):
-        k, f, gs, cg, qv = kap[i], fcl[i], g_sin[i], cgl[i], kvl[i]
+        gs = g_sin[i]
 
         def a(v):
-            j, w = lookup(v)
-            lam = cg + v * v * qv
-            aym = lerp(ay_t, j, w) * (lam if lam > MIN_LOAD_FACTOR else MIN_LOAD_FACTOR)
-            e = (v * v * k / f) / aym if aym > 0.0 else 1.0
-            el = math.sqrt(1.0 - e * e) if e < 1.0 else 0.0
+            j, w, el = ellipse(i, v)
             fx = min(lerp(fbt_t, j, w), lerp(fbty_t, j, w))
             return fb * (fx + lerp(fr_t, j, w)) / m * el + gs
         return a
