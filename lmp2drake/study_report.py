@@ -415,16 +415,20 @@ def compare(dir_2sds: str | Path, dir_3sds: str | Path, out: str | Path, *, rig:
            "the load transfer under braking and acceleration by a small pitch angle; ours regresses "
            "the tyre-load moment on the angle and states it, and the rig gives the spring-only value.",
            ""]
-    rows = []
-    for r in (r2, r3):
-        o = r.run_outputs("optimum")
-        d = DISS[r.variant]["pitch"] if zw else {}
-        rows.append([f"{r.label} optimised", _f(o.get("rms_pitch_deg")), _f(o.get("mean_pitch_deg")),
-                     _f(o.get("std_pitch_deg")), _f(o.get("var_pitch_deg2")), _f(d.get("rms")),
-                     _f(d.get("mean")), _f(d.get("std")), _f(d.get("var"))])
-    md += ["## Table 5.8: pitch angle [deg]", "",
-           _table(["", "RMS", "mean", "std", "variance", "diss. RMS", "diss. mean", "diss. std", "diss. var"],
-                  rows), "",
+    def angle_stats(angle: str):
+        """Tables 5.8 / 5.10: RMS, mean, std and variance of ``angle`` (pitch | roll)."""
+        rows = []
+        for r in (r2, r3):
+            o = r.run_outputs("optimum")
+            d = DISS[r.variant][angle] if zw else {}
+            rows.append([f"{r.label} optimised"] +
+                        [_f(o.get(f"{stat}_{angle}_deg")) for stat in ("rms", "mean", "std")] +
+                        [_f(o.get(f"var_{angle}_deg2"))] +
+                        [_f(d.get(k)) for k in ("rms", "mean", "std", "var")])
+        return _table(["", "RMS", "mean", "std", "variance", "diss. RMS", "diss. mean", "diss. std",
+                       "diss. var"], rows)
+
+    md += ["## Table 5.8: pitch angle [deg]", "", angle_stats("pitch"), "",
            "Why they differ: our mean pitch is set by the aero balance of the re-fitted map (the car "
            "pitches nose up under its rear-biased downforce, docs/assumptions.d/driver.md), the "
            "dissertation's car pitched forward; the std is the comparable figure.", ""]
@@ -442,16 +446,7 @@ def compare(dir_2sds: str | Path, dir_3sds: str | Path, out: str | Path, *, rig:
            "Why they differ: the simulated value includes the geometric (roll-centre) load transfer, "
            "which adds to the elastic part, so it exceeds the rig's spring-and-ARB roll stiffness; the "
            "dissertation's values are of the rig's order, so they are likely elastic only.", ""]
-    rows = []
-    for r in (r2, r3):
-        o = r.run_outputs("optimum")
-        d = DISS[r.variant]["roll"] if zw else {}
-        rows.append([f"{r.label} optimised", _f(o.get("rms_roll_deg")), _f(o.get("mean_roll_deg")),
-                     _f(o.get("std_roll_deg")), _f(o.get("var_roll_deg2")), _f(d.get("rms")),
-                     _f(d.get("mean")), _f(d.get("std")), _f(d.get("var"))])
-    md += ["## Table 5.10: roll angle [deg]", "",
-           _table(["", "RMS", "mean", "std", "variance", "diss. RMS", "diss. mean", "diss. std", "diss. var"],
-                  rows), "",
+    md += ["## Table 5.10: roll angle [deg]", "", angle_stats("roll"), "",
            "Why they differ: roll follows lateral acceleration through the roll stiffness, so the "
            "means differ with the track's balance of left and right corners covered in the run and "
            "the RMS with our roll stiffness (Table 5.9).", ""]
