@@ -46,13 +46,12 @@ def _setup(full=True):
 
 
 def per_eval_us(n=3000):
-    """(CarForces output + derivatives, full diagram derivatives) in us per evaluation."""
+    """(CarForces fused forces-and-damper-rates output, full diagram derivatives) in us per evaluation."""
     car, tp, cd, ctx = _setup()
     fc = cd.forces.GetMyMutableContextFromRoot(ctx)
     d = cd.diagram.AllocateTimeDerivatives()
     x0 = ctx.get_continuous_state_vector().CopyToVector()
-    fd = cd.forces.AllocateTimeDerivatives()
-    port = cd.forces.generalized_force_output_port()
+    port = cd.forces.forces_and_damper_rates_output_port()
     k = [0]
 
     def forces():
@@ -60,7 +59,6 @@ def per_eval_us(n=3000):
         x0[4] += 1e-12 * (1 if k[0] % 2 else -1)
         ctx.SetContinuousState(x0)
         port.Eval(fc)
-        cd.forces.CalcTimeDerivatives(fc, fd)
 
     def diagram():
         k[0] += 1
@@ -173,7 +171,7 @@ def main():
     quick = "--quick" in sys.argv
     jit_res = _child("jit")
     py_res = _child("python")
-    print("CarForces: generalized_force output + DoCalcTimeDerivatives, one state change")
+    print("CarForces: the fused forces_and_damper_rates output, one state change")
     print(f"  plain Python (same source, LMP2DRAKE_NO_JIT=1) {py_res['forces_us']:8.1f} us")
     print(f"  numba kernel                                   {jit_res['forces_us']:8.1f} us"
           f"   ({py_res['forces_us'] / jit_res['forces_us']:.0f}x)")

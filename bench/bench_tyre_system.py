@@ -52,12 +52,14 @@ def main() -> None:
     for k, (sys_, _) in enumerate(systems.values()):
         sys_.set_name(f"system_{k}")
         b.Connect(m.plant.get_state_output_port(), sys_.get_input_port(0))
-        if sys_.num_input_ports() > 1:
+        if sys_.num_input_ports() > 1:   # CarForces: command, damper strokes (held at 0)
             b.ExportInput(sys_.get_input_port(1), f"command_{k}")
+            b.ExportInput(sys_.get_input_port(2), f"damper_strokes_{k}")
     d = b.Build()
     ctx = d.CreateDefaultContext()
     for i in range(d.num_input_ports()):
-        d.get_input_port(i).FixValue(ctx, [0.02, 0.0, 0.0, 0.3])
+        port = d.get_input_port(i)
+        port.FixValue(ctx, [0.02, 0.0, 0.0, 0.3] if port.size() == 4 else [0.0] * port.size())
     pc = m.plant.GetMyMutableContextFromRoot(ctx)
     set_static_state(pc, m, tyre_stiffness_N_per_m=tyres.stiffness_N_per_m,
                      tyre_radius_m=tyres.radius_m, speed_mps=30.0)

@@ -40,9 +40,14 @@ no formula is written twice):
   ``shift_update_period_s``. :class:`lmp2drake.powertrain.PowertrainSystem` is the same
   model as a system of its own.
 
-Dampers are Maxwell elements (see :mod:`lmp2drake.suspension`): continuous state
+Dampers are Maxwell elements (see :mod:`lmp2drake.suspension`) with six strokes
 ``[d_fl, d_fr, d_rl, d_rr, d3_front, d3_rear]``, the corner damper strokes (m, shaft axis)
-and the third-damper strokes (m, heave coordinate). The steering servo cancels the tyre
+and the third-damper strokes (m, heave coordinate). The strokes are NOT state of this
+system: they are the continuous state of a C++ ``Integrator(6)`` that
+:func:`connect_car_forces` wires beside it, fed with the stroke rates from the fused
+``forces_and_damper_rates`` output. That leaves one Python callback per derivative
+evaluation instead of two (an output and ``DoCalcTimeDerivatives``), ~5 us of the ~40 us of
+an evaluation (docs/performance.md). The steering servo cancels the tyre
 torque about the steer axis and holds the commanded angle with a PD law (an ideal steering
 actuator; the aligning moment is still logged through ``wheel_data``).
 
@@ -51,12 +56,15 @@ The tyre kinematics of one corner live in :func:`corner_tyre`, shared with
 
 Inputs:
 - ``plant_state``: the plant state vector ``[q; v]``;
+- ``damper_strokes``: the six damper strokes (m), see above;
 - ``command``: without a powertrain ``[steer_rad, drive_torque_rl_Nm, drive_torque_rr_Nm,
   brake_cmd]``; with one, the driver's ``[steer_rad, throttle 0..1, gear_request, brake_cmd]``
   (road-wheel steer angle, + = left; brake command 0..1, used when ``brakes`` is given).
 
 Outputs:
 - ``generalized_force``: ``nv`` vector for the plant's applied-generalized-force input;
+- ``forces_and_damper_rates``: ``[generalized_force (nv); d/dt damper_strokes (6, m/s)]``,
+  the one port the simulation evaluates (split in C++ by :func:`connect_car_forces`);
 - ``wheel_data``: per corner ``[fz, alpha, kappa, fx, fy]`` (N, rad, -, N, N), 20 values;
 - with a powertrain, ``engine_rpm`` (1) and ``gear`` (1).
 """
@@ -493,6 +501,20 @@ def damper_rates_kernel(x, dampers, CF, g, DT, out):
 
 
 @njit
+def forces_and_rates_kernel(x, cmd, dampers, gear, cut, CF, g, rf, cells, lanes, seg, DT, out,
+                            rates, fused):
+    """:func:`car_forces_kernel` and :func:`damper_rates_kernel` in one call: ``fused`` =
+    [generalised forces (nv); damper stroke rates (6)]."""
+    car_forces_kernel(x, cmd, dampers, True, gear, cut, CF, g, rf, cells, lanes, seg, out)
+    damper_rates_kernel(x, dampers, CF, g, DT, rates)
+    nv = int(g[G_NV])
+    for i in range(nv):
+        fused[i] = out[i]
+    for i in range(6):
+        fused[nv + i] = rates[i]
+
+
+@njit
 def tyre_system_kernel(x, CF, g, rf, cells, lanes, seg, out):
     """Four tyres: ``out`` = [per corner (M_W(3) about the wheel centre, F_W(3))] + wheel data (20)."""
     nq = int(g[G_NQ])
@@ -643,13 +665,16 @@ class CarForces(LeafSystem):
         self._nq, self._nv = model.nq, model.nv
         self._state_port = self.DeclareVectorInputPort("plant_state", nx)
         self._command_port = self.DeclareVectorInputPort("command", 4)
-        self._damper_index = self.DeclareContinuousState(6)
+        self._damper_port = self.DeclareVectorInputPort("damper_strokes", 6)
         if powertrain is not None:
             self._gear_index = self.DeclareDiscreteState([float(powertrain.initial_gear), -1.0])
             self.DeclarePeriodicDiscreteUpdateEvent(powertrain.shift_update_period_s, 0.0,
                                                     self._UpdateGear)
         self._force_port = self.DeclareVectorOutputPort(
             "generalized_force", model.nv, self._CalcGeneralizedForce,
+            prerequisites_of_calc={self.all_sources_ticket()})
+        self._fused_port = self.DeclareVectorOutputPort(
+            "forces_and_damper_rates", model.nv + 6, self._CalcForcesAndRates,
             prerequisites_of_calc={self.all_sources_ticket()})
         self._wheel_port = self.DeclareVectorOutputPort(
             "wheel_data", 20, self._CalcWheelData,
@@ -708,6 +733,7 @@ class CarForces(LeafSystem):
         self._nout = model.nv + 20 + N_PARTS
         self._out = np.zeros(self._nout)
         self._rates = np.zeros(6)
+        self._fused = np.zeros(model.nv + 6)
         self._no_dampers = np.zeros(6)
 
     def _run(self, x, cmd, d, has_dampers: bool, gear: int, cut: bool, out) -> None:
@@ -724,8 +750,14 @@ class CarForces(LeafSystem):
     def command_input_port(self):
         return self._command_port
 
+    def damper_strokes_input_port(self):
+        return self._damper_port
+
     def generalized_force_output_port(self):
         return self._force_port
+
+    def forces_and_damper_rates_output_port(self):
+        return self._fused_port
 
     def wheel_data_output_port(self):
         return self._wheel_port
@@ -764,16 +796,8 @@ class CarForces(LeafSystem):
         return int(gear), context.get_time() < shift_end
 
     def damper_state(self, context) -> list[float]:
-        return context.get_continuous_state_vector().CopyToVector().tolist()
-
-    def set_damper_state_at_rest(self, context, x) -> None:
-        """Damper strokes that put no force through the mounts at plant state ``x``."""
-        d = [0.0] * 6
-        for i, (ratio, _, _) in enumerate(self._dampers):
-            d[i] = ratio * x[self._corners[i][2]]
-        for k, (iL, iR, a_z, _, _, _) in enumerate(self._axles):
-            d[4 + k] = 0.5 * a_z * (x[self._corners[iL][2]] + x[self._corners[iR][2]])
-        context.SetContinuousState(d)
+        """The six damper strokes (m) this system sees in ``context`` (its own context)."""
+        return self._damper_port.Eval(context).tolist()
 
     # -- physics -------------------------------------------------------------------------
     def aero_generalized(self, K):
@@ -826,28 +850,35 @@ class CarForces(LeafSystem):
                             self._CF, self._G, self._DT, out)
         return out.tolist()
 
+    def _gear_cut(self, context):
+        if self._pt is None:
+            return 1, False
+        gear, shift_end = context.get_discrete_state_vector().get_value().tolist()
+        return int(gear), context.get_time() < shift_end
+
     def _context_compute(self, context):
         """Evaluate the kernel for ``context`` into the scratch vector (returned)."""
         x = self._state_port.Eval(context)
         cmd = self._command_port.Eval(context)
-        d = context.get_continuous_state_vector().CopyToVector()
-        if self._pt is not None:
-            gear, shift_end = context.get_discrete_state_vector().get_value().tolist()
-            gear, cut = int(gear), context.get_time() < shift_end
-        else:
-            gear, cut = 1, False
-        out = self._out
+        d = self._damper_port.Eval(context)
+        gear, cut = self._gear_cut(context)
         if self._external_road:
             fill_external_road(self._road, x, self._CF, self._G, self._rf)
         car_forces_kernel(x, cmd, d, True, gear, cut, self._CF, self._G, self._rf,
-                          *self._road_arrays, out)
-        return out
+                          *self._road_arrays, self._out)
+        return self._out
 
-    def DoCalcTimeDerivatives(self, context, derivatives):
+    def _CalcForcesAndRates(self, context, output):
         x = self._state_port.Eval(context)
-        d = context.get_continuous_state_vector().CopyToVector()
-        damper_rates_kernel(x, d, self._CF, self._G, self._DT, self._rates)
-        derivatives.get_mutable_vector().SetFromVector(self._rates)
+        cmd = self._command_port.Eval(context)
+        d = self._damper_port.Eval(context)
+        gear, cut = self._gear_cut(context)
+        if self._external_road:
+            fill_external_road(self._road, x, self._CF, self._G, self._rf)
+        cells, lanes, seg = self._road_arrays
+        forces_and_rates_kernel(x, cmd, d, gear, cut, self._CF, self._G, self._rf, cells, lanes,
+                                seg, self._DT, self._out, self._rates, self._fused)
+        output.SetFromVector(self._fused)
 
     def _UpdateGear(self, context, discrete_state):
         from pydrake.systems.framework import EventStatus
@@ -875,3 +906,26 @@ class CarForces(LeafSystem):
 
     def _CalcGear(self, context, output):
         output.SetAtIndex(0, context.get_discrete_state(self._gear_index).get_value()[0])
+
+
+def connect_car_forces(builder, forces: CarForces, plant):
+    """Wire ``forces`` to ``plant`` in ``builder`` with its damper strokes as C++ state.
+
+    Plant state -> ``forces``; ``forces_and_damper_rates`` -> a ``Demultiplexer`` whose first
+    output drives the plant's applied-generalized-force input and whose second feeds an
+    ``Integrator(6)``, the damper strokes, which feed back into ``damper_strokes``. The
+    strokes start at 0: no force through the mounts at design travel. Returns the integrator.
+    """
+    from pydrake.systems.primitives import Demultiplexer, Integrator
+
+    nv = forces._nv
+    split = builder.AddSystem(Demultiplexer([nv, 6]))
+    split.set_name(f"{forces.get_name()}_split")
+    strokes = builder.AddSystem(Integrator(6))
+    strokes.set_name(f"{forces.get_name()}_damper_strokes")
+    builder.Connect(plant.get_state_output_port(), forces.plant_state_input_port())
+    builder.Connect(forces.forces_and_damper_rates_output_port(), split.get_input_port(0))
+    builder.Connect(split.get_output_port(0), plant.get_applied_generalized_force_input_port())
+    builder.Connect(split.get_output_port(1), strokes.get_input_port())
+    builder.Connect(strokes.get_output_port(), forces.damper_strokes_input_port())
+    return strokes

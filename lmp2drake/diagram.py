@@ -31,7 +31,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from .car import CarParams
-from .car_forces import CarForces, SteeringServo
+from .car_forces import CarForces, SteeringServo, connect_car_forces
 from .geometry import car_geometry
 from .plant import CarModel, add_car
 
@@ -44,6 +44,7 @@ class CarDiagram:
     command_source: object | None
     powertrain: object | None = None
     command_input: object | None = None   # the port the (driver) command feeds
+    damper_strokes: object | None = None  # the Integrator holding the six damper strokes
 
     @property
     def plant(self):
@@ -71,9 +72,7 @@ def make_car_diagram(car: CarParams, *, road, tyres, command=None, aero=None, br
         wind_speed_mps=wind_speed_mps, wind_from_deg=wind_from_deg,
         rolling_resistance=rolling_resistance, steering=steering))
     plant = model.plant
-    builder.Connect(plant.get_state_output_port(), forces.plant_state_input_port())
-    builder.Connect(forces.generalized_force_output_port(),
-                    plant.get_applied_generalized_force_input_port())
+    damper_strokes = connect_car_forces(builder, forces, plant)
     pt = forces if powertrain is not None else None
     command_input = forces.command_input_port()
     source = None
@@ -84,8 +83,8 @@ def make_car_diagram(car: CarParams, *, road, tyres, command=None, aero=None, br
         builder.Connect(source.get_output_port(), command_input)
         diagram = builder.Build()
         diagram.set_name(f"{car.name}_diagram")
-        return CarDiagram(diagram, model, forces, source, pt, command_input)
-    return CarDiagram(None, model, forces, None, pt, command_input)
+        return CarDiagram(diagram, model, forces, source, pt, command_input, damper_strokes)
+    return CarDiagram(None, model, forces, None, pt, command_input, damper_strokes)
 
 
 def static_pose(model: CarModel, tyre_stiffness_N_per_m: float, tyre_radius_m: float,

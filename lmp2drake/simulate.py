@@ -16,6 +16,7 @@ seed give an identical log.
 """
 from __future__ import annotations
 
+import gc
 import math
 import time
 from dataclasses import dataclass, field
@@ -37,6 +38,13 @@ FLOOR_REF_Z_M = 0.060         # ride-height reference: the floor's underside in 
 # peak ay unchanged (to 0.2 mm and 4 digits) from 1e-4 to 3e-2; the step is then mostly set
 # by stability (the ~450 rad/s wheel hop), see docs/performance.md.
 LAP_ACCURACY = 3e-2
+# RK3 step cap, as a fraction of the driver's update period: the 100 Hz driver, gearbox and
+# logger events cut the integration into 10 ms intervals, and the error-controlled step is
+# ~2.8-3.4 ms. A cap just above a third of the interval gives 3 steps per interval with no
+# sliver step at its end and fewer rejected steps: 7 % fewer derivative evaluations on the
+# DOE lap (71.6k vs 77.2k) for a 0.2 mm change in 60 s (docs/performance.md). A cap of exactly
+# a third (3.33 ms) is worse than none: 3 x 3.33 ms leaves a sliver.
+LAP_MAX_STEP_PERIODS = 0.34
 INITIAL_SPEED_MPS = 44.44     # Table 4.2
 INITIAL_GEAR = 4              # Table 4.2
 
@@ -197,7 +205,8 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
                          float(track.heading[0]))
     diagram = builder.Build()
     diagram.set_name(f"{car.name}_lap")
-    sim = make_simulator(diagram, accuracy=LAP_ACCURACY)
+    sim = make_simulator(diagram, accuracy=LAP_ACCURACY,
+                         max_step_s=LAP_MAX_STEP_PERIODS * drv.params.update_period_s)
     root = sim.get_mutable_context()
     pc = plant.GetMyMutableContextFromRoot(root)
     x0, y0 = float(track.x[0]), float(track.y[0])
@@ -211,6 +220,10 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     if vis is not None:
         start_recording(vis)
     failure = None
+    # The run allocates no long-lived Python objects; the cyclic collector's passes over the
+    # interpreter's objects cost ~3 % of the run (perf), so it is paused for the run.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
     t0 = time.perf_counter()
     t = 0.0
     try:
@@ -230,6 +243,9 @@ def simulate(*, car: CarParams, track, duration_s: float, driver="validation", r
     except RuntimeError as exc:
         failure = Failure("solver", sim.get_context().get_time(), float("nan"),
                           " ".join(str(exc).split())[:300])
+    finally:
+        if gc_was_enabled:
+            gc.enable()
     wall = time.perf_counter() - t0
     integ = sim.get_integrator()
     stats = {"steps": integ.get_num_steps_taken(),

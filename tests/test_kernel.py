@@ -121,12 +121,25 @@ def test_context_evaluation_equals_compute(systems):
     x = _load_script()
     from lmp2drake.diagram import set_static_state
     set_static_state(pc, cd.model, tyre_stiffness_N_per_m=300e3, tyre_radius_m=0.34, speed_mps=30.0)
-    fc.SetContinuousState([0.001, -0.001, 0.002, 0.0, 0.0005, -0.0005])
+    strokes = [0.001, -0.001, 0.002, 0.0, 0.0005, -0.0005]
+    cd.damper_strokes.set_integral_value(cd.damper_strokes.GetMyMutableContextFromRoot(ctx),
+                                         strokes)
+    assert cd.forces.damper_state(fc) == strokes
     tau_port = cd.forces.generalized_force_output_port().Eval(fc)
+    fused = cd.forces.forces_and_damper_rates_output_port().Eval(fc)
     xs = cd.plant.GetPositionsAndVelocities(pc).tolist()
-    tau, _ = cd.forces.compute(xs, list(cmd), dampers=cd.forces.damper_state(fc),
+    tau, _ = cd.forces.compute(xs, list(cmd), dampers=strokes,
                                gear_state=cd.forces.powertrain_state(fc))
     assert np.array_equal(tau_port, tau)
+    nv = len(tau)
+    assert np.array_equal(fused[:nv], tau)
+    # the Integrator's derivative is the fused port's rate part: the damper rates of compute()
+    assert np.array_equal(fused[nv:], cd.forces.damper_rates(xs, strokes))
+    deriv = cd.diagram.AllocateTimeDerivatives()
+    cd.diagram.CalcTimeDerivatives(ctx, deriv)
+    sc = cd.damper_strokes.GetMyContextFromRoot(ctx)
+    d_strokes = cd.damper_strokes.EvalTimeDerivatives(sc).CopyToVector()
+    assert np.array_equal(d_strokes, fused[nv:])
     del x
 
 
