@@ -9,8 +9,9 @@
   elevation_scale`` falls back to scaling the track's elevation while the car has no
   ``environment`` section), in ``qss`` mode (our driver) or ``tracking`` mode (the driver
   follows the measured speed trace; needs ``simulate(..., profile=)``).
-- :func:`align`: both logs on a common distance grid; :func:`channel_stats` (RMS error,
-  bias), :func:`corner_table` (entry/apex/exit speed, braking point, peak ay per corner) and
+- :func:`align`: both logs on a common distance grid; :func:`aligned_noise` (the logger
+  noise as it appears on that grid, estimated from the measured log alone);
+  :func:`channel_stats` (RMS error, bias, and the RMS with the logger noise removed), :func:`corner_table` (entry/apex/exit speed, braking point, peak ay per corner) and
   :func:`headline` (distance in the measured lap time against the measured distance).
 """
 from __future__ import annotations
@@ -203,13 +204,54 @@ def align(measured: pd.DataFrame, model: pd.DataFrame, *, factor_meas: float = 1
     return pd.DataFrame(out)
 
 
-def channel_stats(al: pd.DataFrame) -> dict[str, dict]:
-    """Per channel: RMS error and bias (measured - model), SI."""
+def noise_sigma(x: np.ndarray) -> float:
+    """Sample-to-sample white noise of a logged channel, 1 sigma: the robust spread (MAD) of
+    the second difference over sqrt(6). A smooth signal adds little at logger rates: on a
+    simulated 20 Hz speed trace with 0.3 km/h noise it gives 0.0857 m/s for the true
+    0.0832 m/s (``tests/test_correlate.py``)."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if x.size < 5:
+        return 0.0
+    d2 = np.diff(x, 2)
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+
+
+def aligned_noise(measured: pd.DataFrame, al: pd.DataFrame) -> dict[str, float]:
+    """Per channel, the 1-sigma logger noise in ``al``'s ``meas_<c>`` column (SI).
+
+    :func:`align` interpolates the measured samples linearly, so white noise of sigma on the
+    samples becomes sigma sqrt((1-u)^2 + u^2) at a grid point a fraction u between two samples;
+    the mean of that over the grid (u from ``meas_time_s``) scales :func:`noise_sigma` of the
+    measured channel. Nothing but the measured log is used.
+    """
+    if "meas_time_s" not in al or "time_s" not in measured or len(measured) < 5:
+        return {}
+    t = measured["time_s"].to_numpy(float)
+    idx = np.interp(al["meas_time_s"].to_numpy(float), t, np.arange(len(t), dtype=float))
+    u = idx - np.floor(idx)
+    factor = math.sqrt(float(np.mean((1.0 - u) ** 2 + u ** 2))) if len(u) else 1.0
+    return {c: noise_sigma(measured[c].to_numpy()) * factor
+            for c in COMPARE if c in measured and f"meas_{c}" in al}
+
+
+def channel_stats(al: pd.DataFrame, noise: Mapping[str, float] | None = None) -> dict[str, dict]:
+    """Per channel: RMS error and bias (measured - model), SI.
+
+    With ``noise`` (:func:`aligned_noise`), also ``noise_rms`` and ``rms_model`` =
+    sqrt(max(rms^2 - noise_rms^2, 0)): the part of the RMS error that is the model's, since
+    the logger's white noise is independent of it and no model can remove it.
+    """
     out = {}
     for c in COMPARE:
         if f"meas_{c}" in al:
             r = al[f"meas_{c}"].to_numpy() - al[f"model_{c}"].to_numpy()
-            out[c] = {"rms": float(np.sqrt(np.mean(r * r))), "bias": float(np.mean(r))}
+            rms = float(np.sqrt(np.mean(r * r)))
+            out[c] = {"rms": rms, "bias": float(np.mean(r))}
+            if noise is not None and c in noise:
+                sn = float(noise[c])
+                out[c]["noise_rms"] = sn
+                out[c]["rms_model"] = math.sqrt(max(rms * rms - sn * sn, 0.0))
     return out
 
 
@@ -323,7 +365,7 @@ def correlate(measured: pd.DataFrame, *, car: str, track, overrides=None, mode: 
     out = {"mode": mode, "mode_note": ("our driver on the QSS profile" if mode == "qss" else
                                        "the driver follows the measured speed trace"),
            "distance_normalisation": how, "distance_factor": factor,
-           "status": res.status, "channels": channel_stats(al),
+           "status": res.status, "channels": channel_stats(al, aligned_noise(measured, al)),
            "corners": corner_table(al, track), "headline": headline(measured, res.log),
            "notes": notes + list(measured.attrs.get("warnings", []))}
     if out_dir is not None:

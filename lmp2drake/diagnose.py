@@ -36,7 +36,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from .correlate import (align, channel_stats, check_measured, headline, model_lap,
+from .correlate import (align, aligned_noise, channel_stats, noise_sigma, check_measured, headline, model_lap,
                         plot_overlays)
 from .effects import CATALOGUE, Effect, effect_available
 from .errors import InputError
@@ -83,16 +83,6 @@ def _smooth(x: np.ndarray, n: int) -> np.ndarray:
         return x
     k = np.ones(n) / n
     return np.convolve(np.pad(x, (n // 2, n - 1 - n // 2), mode="edge"), k, mode="valid")
-
-
-def noise_sigma(x: np.ndarray) -> float:
-    """Sample-to-sample noise (robust: MAD of the second difference / sqrt(6))."""
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    if x.size < 5:
-        return 0.0
-    d2 = np.diff(x, 2)
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
 
 
 def discrepancies(al: pd.DataFrame, measured: pd.DataFrame) -> list[dict]:
@@ -761,14 +751,27 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
             result["remaining_discrepancies"] = disc_after
         else:
             result["verdict"] = "unexplained"
-    before = channel_stats(base.al)
-    after = channel_stats(al_after)
+    noise = aligned_noise(measured, base.al)
+    before = channel_stats(base.al, noise)
+    after = channel_stats(al_after, noise)
     result["lateral_signature"] = {"baseline": lateral_signature(base.al, track),
                                    "extended": lateral_signature(al_after, track)}
     result["rms_before"] = {c: v["rms"] for c, v in before.items()}
     result["rms_after"] = {c: after[c]["rms"] for c in before if c in after}
-    result["gain_pct"] = {c: (100.0 * (1.0 - result["rms_after"][c] / result["rms_before"][c])
-                              if result["rms_before"][c] > 0 else 0.0) for c in result["rms_after"]}
+    # The gain is measured on the model's part of the RMS error: the logger's white noise
+    # (estimated from the measured log alone, correlate.aligned_noise) is removed from both.
+    result["noise_rms"] = {c: v.get("noise_rms", 0.0) for c, v in before.items()}
+    result["rms_model_before"] = {c: v.get("rms_model", v["rms"]) for c, v in before.items()}
+    result["rms_model_after"] = {c: after[c].get("rms_model", after[c]["rms"])
+                                 for c in before if c in after}
+
+    def _gain(b: float, a: float) -> float:
+        return 100.0 * (1.0 - a / b) if b > 0 else 0.0
+
+    result["gain_pct"] = {c: _gain(result["rms_model_before"][c], result["rms_model_after"][c])
+                          for c in result["rms_after"]}
+    result["gain_pct_raw"] = {c: _gain(result["rms_before"][c], result["rms_after"][c])
+                              for c in result["rms_after"]}
     sensor_w = {}
     car_w = {}
     for w in winners:
@@ -870,10 +873,19 @@ def report_md(r: dict, out: Path) -> str:
     if r["unavailable_causes"]:
         lines += ["Causes not tried (keys not in the model yet): " +
                   ", ".join(f"{u['name']} ({', '.join(u['missing_keys'])})" for u in r["unavailable_causes"]), ""]
-    lines += ["## RMS error per channel", "", "| channel | before | after | gain |", "|---|---|---|---|"]
+    lines += ["## RMS error per channel (SI)", "",
+              "RMS of measured - model on the distance grid; 'model part' removes the logger's "
+              "white noise (estimated from the measured log alone: second differences, "
+              "scaled for the interpolation) in quadrature; the gain is on the model part.", "",
+              "| channel | before | after | logger noise | model part before | model part after "
+              "| gain | raw gain |", "|---|---|---|---|---|---|---|---|"]
+    nan = float("nan")
     for c, b in r["rms_before"].items():
-        lines.append(f"| {c} | {b:.4g} | {r['rms_after'].get(c, float('nan')):.4g} | "
-                     f"{r['gain_pct'].get(c, float('nan')):.0f} % |")
+        lines.append(f"| {c} | {b:.4g} | {r['rms_after'].get(c, nan):.4g} | "
+                     f"{r.get('noise_rms', {}).get(c, nan):.3g} | "
+                     f"{r.get('rms_model_before', {}).get(c, nan):.4g} | "
+                     f"{r.get('rms_model_after', {}).get(c, nan):.4g} | "
+                     f"{r['gain_pct'].get(c, nan):.0f} % | {r.get('gain_pct_raw', {}).get(c, nan):.0f} % |")
     lines += ["", f"Distance in the measured time: error {r['distance_error_before_m']:+.1f} m before, "
                   f"{r['distance_error_after_m']:+.1f} m after.", ""]
     for p in r.get("plots", []):

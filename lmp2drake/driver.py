@@ -74,6 +74,11 @@ class DriverParams:
     # throttle lift while it is active (understeer: lift)
     front_slip_max_rad: float = field(default=0.09, metadata={"min": 0.005})    # 5.2 deg
     understeer_lift_band_rad: float = field(default=0.05, metadata={"min": 1e-3})
+    # yaw-rate feedback (counter-steer): steer - yaw_damping_s x (yaw rate - u k_pp) beyond a
+    # dead band; u k_pp is the yaw rate of the pure-pursuit arc to the preview point (the
+    # steer stays bounded by the front-slip limit)
+    yaw_damping_s: float = field(default=0.3, metadata={"min": 0.0})
+    yaw_deadband_radps: float = field(default=0.3, metadata={"min": 0.0})
     # speed tracking
     speed_preview_time_s: float = field(default=0.25, metadata={"min": 0.0})
     speed_kp_per_mps: float = field(default=0.5, metadata={"min": 0.0})
@@ -256,12 +261,22 @@ class PreviewDriver(LeafSystem):
         sm = p.max_steer_rad
         hi = sm if hi > sm else hi
         lo = -sm if lo < -sm else lo
-        steer_des = steer_kin + corr
+        # yaw-rate error against the pure-pursuit arc's yaw rate, beyond the dead band:
+        # counter-steer when the car yaws more than the arc (stepping out), steer more when it
+        # yaws less (a car far off the line that is not turning back)
+        ey = wz - ua * k_pp
+        db = p.yaw_deadband_radps
+        yaw_term = 0.0
+        if ey > db:
+            yaw_term = -p.yaw_damping_s * (ey - db)
+        elif ey < -db:
+            yaw_term = -p.yaw_damping_s * (ey + db)
+        steer_des = steer_kin + corr + yaw_term
         if lo < steer_des < hi:  # integrate only while the steer is not slip-limited
             corr += h / p.steer_integral_time_s * self._wb * (k_pp - wz / ua)
             cm = p.steer_integral_max_rad
             corr = cm if corr > cm else (-cm if corr < -cm else corr)
-            steer_des = steer_kin + corr
+            steer_des = steer_kin + corr + yaw_term
         excess = 0.0
         if steer_des > hi:
             steer, excess = hi, steer_des - hi

@@ -273,16 +273,39 @@ def map_tasks(tasks: list[dict], *, executor: str = "local", workers: int = 2,
     raise InputError(f"--executor {executor!r}: expected one of {', '.join(EXECUTORS)}")
 
 
+# One BLAS thread per worker: the simulation does no large linear algebra, and OpenBLAS's idle
+# threads spin (~5 % of a core each in perf) on cores the other workers need.
+_WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+PARENT_POLL_S = 1.0
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Worker initializer: a daemon thread ends this worker when its parent is gone (a killed
+    runner must not leave workers simulating; the store keeps every completed run)."""
+    import threading
+
+    def watch():
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(3)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def _map_local(tasks, workers) -> Iterator[dict]:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
+    for k, v in _WORKER_ENV.items():   # inherited by the spawned workers (the user's value wins)
+        os.environ.setdefault(k, v)
     pending = {t["run_id"]: t for t in tasks}
     crashes = 0
     while pending:
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=max(1, min(workers, len(pending))), mp_context=ctx) as pool:
+        with ProcessPoolExecutor(max_workers=max(1, min(workers, len(pending))), mp_context=ctx,
+                                 initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
             futs = {pool.submit(run_task, t): rid for rid, t in pending.items()}
             try:
                 for fut in as_completed(futs):

@@ -25,42 +25,54 @@ MEASURED = {"lap_time_s": 61.99, "motec_distance_m": 2203.0, "gps_distance_m": 2
 TARGETS = {"distance": 0.02, "v_max_kph": 0.05, "v_min_kph": 0.10, "peaks_g": 0.15}
 
 
-def run(out: Path, elevation: bool):
-    r = simulate(car=load_car("lmp2-2sds"), track=load_track("zwartkops"), duration_s=62.0,
-                 driver="validation", road="smooth", seed=0, elevation=elevation)
-    tag = "elevation" if elevation else "flat"
-    d = out / tag
+# The limiting assumption, shown as a sensitivity run: the brake torques of Table 4.1 read per
+# wheel with the 0.7 balance give 0.98 g at full command (docs/assumptions.md), 0.83 g at the
+# driver's 85 %, where the logger saw just over 1 g.
+BRAKE_SENSITIVITY = {"brakes.torque_scale": 1.25}
+COLUMNS = {"elevation": (True, {}), "flat": (False, {}),
+           "flat, brake torque x1.25": (False, BRAKE_SENSITIVITY)}
+
+
+def run(out: Path, tag: str, elevation: bool, overrides: dict):
+    r = simulate(car=load_car("lmp2-2sds", overrides), track=load_track("zwartkops"),
+                 duration_s=62.0, driver="validation", road="smooth", seed=0, elevation=elevation)
+    d = out / tag.replace(", ", "_").replace(" ", "_")
     d.mkdir(parents=True, exist_ok=True)
     summary = {"status": r.status, "failure": None if r.failure is None else vars(r.failure),
-               "wall_s": r.wall_s, "realtime_factor": r.realtime_factor} | lap_summary(r.log)
-    (d / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+               "wall_s": r.wall_s, "realtime_factor": r.realtime_factor,
+               "overrides": overrides} | lap_summary(r.log)
     if len(r.log):
+        gear = r.log["gear"].to_numpy()
+        summary["time_share_gears_2_4"] = float(((gear >= 2) & (gear <= 4)).mean())
         plot_lap(r.log, d)
         plot_gg(r.log, d / "gg.png")
+    (d / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 
 def table(track_length_m: float, runs: dict) -> str:
-    rows = ["| figure | measured (section 2.4) | target | lmp2drake, elevation | lmp2drake, flat |",
-            "|---|---|---|---|---|"]
+    tags = list(runs)
+    rows = ["| figure | measured (section 2.4) | target | " +
+            " | ".join(f"lmp2drake, {t}" for t in tags) + " |",
+            "|---|---|---|" + "---|" * len(tags)]
 
-    def cell(s, key, fmt):
-        return "failed" if key not in s else fmt.format(s[key])
+    def cells(key, fmt):
+        return " | ".join("failed" if key not in runs[t] else fmt.format(runs[t][key])
+                          for t in tags)
 
-    e, f = runs["elevation"], runs["flat"]
     rows.append(f"| distance in 62 s | the lap, {track_length_m:.0f} m (our track) | within 2 % | "
-                f"{cell(e, 'distance_m', '{:.0f} m')} | {cell(f, 'distance_m', '{:.0f} m')} |")
+                f"{cells('distance_m', '{:.0f} m')} |")
+    rows.append("| distance error | | | " + " | ".join(
+        f"{100 * (runs[t]['distance_m'] / track_length_m - 1):+.1f} %" if "distance_m" in runs[t]
+        else "" for t in tags) + " |")
     for key, label, unit, tol in (("v_max_kph", "v max", "km/h", "5 %"),
                                   ("v_min_kph", "v min (turn 2)", "km/h", "10 %")):
-        rows.append(f"| {label} | {MEASURED[key]} {unit} | {tol} | {cell(e, key, '{:.1f}')} | "
-                    f"{cell(f, key, '{:.1f}')} |")
+        rows.append(f"| {label} | {MEASURED[key]} {unit} | {tol} | {cells(key, '{:.1f}')} |")
     for key, label in (("ay_peak_g", "peak ay"), ("ax_peak_drive_g", "peak drive ax"),
                        ("ax_peak_brake_g", "peak brake ax")):
-        rows.append(f"| {label} | {MEASURED[key]} g | 0.15 g | {cell(e, key, '{:.2f} g')} | "
-                    f"{cell(f, key, '{:.2f} g')} |")
-    for tag, s in runs.items():
-        rows.append(f"| status ({tag}) | | | {s['status']} | |" if tag == "elevation" else
-                    f"| status ({tag}) | | | | {s['status']} |")
+        rows.append(f"| {label} | {MEASURED[key]} g | 0.15 g | {cells(key, '{:.2f} g')} |")
+    rows.append(f"| time in gears 2-4 | mostly | | {cells('time_share_gears_2_4', '{:.0%}')} |")
+    rows.append("| status | | | " + " | ".join(runs[t]["status"] for t in tags) + " |")
     return "\n".join(rows)
 
 
@@ -69,7 +81,7 @@ def main() -> None:
     ap.add_argument("--out", default="out/validation")
     args = ap.parse_args()
     out = Path(args.out)
-    runs = {"elevation": run(out, True), "flat": run(out, False)}
+    runs = {tag: run(out, tag, elev, ov) for tag, (elev, ov) in COLUMNS.items()}
     length = load_track("zwartkops").length
     md = table(length, runs)
     (out / "validation.json").write_text(json.dumps(runs, indent=2) + "\n")

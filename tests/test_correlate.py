@@ -6,7 +6,8 @@ import pandas as pd
 import pytest
 
 from lmp2drake.cli import main
-from lmp2drake.correlate import align, check_measured, channel_stats, distance_factor, headline
+from lmp2drake.correlate import (aligned_noise, align, check_measured, channel_stats,
+                                 distance_factor, headline)
 from lmp2drake.errors import InputError
 from lmp2drake.logs import write_motec_csv
 from lmp2drake.track import load_track
@@ -25,6 +26,29 @@ def test_alignment_by_distance_removes_a_time_shift():
     late["time_s"] += 0.7          # the same lap logged 0.7 s later: distance alignment ignores it
     al = align(m, late)
     assert channel_stats(al)["speed_mps"]["rms"] < 1e-9
+
+
+def test_logger_noise_is_estimated_from_the_measured_log_and_removed_in_quadrature():
+    """White noise of 0.3 km/h on a 20 Hz speed trace: the estimate from the noisy log alone
+    matches the noise RMS actually left on the 2 m grid (interpolation shrinks it by
+    sqrt(mean((1-u)^2+u^2)), ~0.82), and removing it in quadrature recovers a 0.05 m/s model
+    offset hidden under it."""
+    m = _meas(T=60.0)
+    sigma = 0.3 / 3.6
+    noisy = m.copy()
+    noisy["speed_mps"] = m["speed_mps"] + np.random.default_rng(4).normal(0.0, sigma, len(m))
+    al0 = align(noisy, m)
+    noise = aligned_noise(noisy, al0)
+    r = al0["meas_speed_mps"] - al0["model_speed_mps"]
+    actual = float(np.sqrt(np.mean(r ** 2)))
+    assert noise["speed_mps"] == pytest.approx(actual, rel=0.05)
+    assert 0.7 * sigma < actual < 0.9 * sigma           # the interpolation's shrinkage
+    model = m.copy()
+    model["speed_mps"] = m["speed_mps"] - 0.05           # the model is 0.05 m/s slow
+    st = channel_stats(align(noisy, model), noise)["speed_mps"]
+    assert st["rms"] > 0.08                              # mostly noise
+    assert st["rms_model"] == pytest.approx(0.05, rel=0.15)
+    assert st["noise_rms"] == noise["speed_mps"]
 
 
 def test_full_lap_is_normalised_to_the_track_length():

@@ -35,7 +35,13 @@ def _check(tmp_path, name, seed):
         # within 25 % of the truth, measured as the deviation from nominal
         assert abs(fit - truth[p.key]) <= 0.25 * abs(truth[p.key] - p.nominal), (p.key, fit, truth)
     g = e.gain_channel
-    assert d["gain_pct"][g] >= 50.0, d["gain_pct"]
+    print(f"{name}: truth {truth}, fitted "
+          f"{ {k: round(v['value'], 4) for k, v in top['parameters'].items()} }, {g} gain "
+          f"{d['gain_pct'][g]:.0f} % (raw {d['gain_pct_raw'][g]:.0f} %), rms "
+          f"{d['rms_before'][g]:.4g} -> {d['rms_after'][g]:.4g}, noise {d['noise_rms'][g]:.3g}")
+    # on the model part of the RMS error (logger noise removed, estimated from the CSV alone)
+    assert d["gain_pct"][g] >= 50.0, (d["gain_pct"], d["gain_pct_raw"])
+    assert d["gain_pct_raw"][g] > 0.0, d["gain_pct_raw"]
     out = json.loads((tmp_path / "diag" / "diagnosis.json").read_text())
     assert out["verdict"] == "explained" and out["extended_model"].endswith(".yaml")
     return d

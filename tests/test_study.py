@@ -178,6 +178,29 @@ def _count(db: Path) -> int:
         return 0
 
 
+def _children(pid: int) -> list[int]:
+    """Pool workers of ``pid``: its children started by multiprocessing's spawn (Linux /proc;
+    the resource tracker, also a child, is left out)."""
+    out = []
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"spawn_main" in cmd:
+            out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
 @pytest.mark.slow  # two more worker start-ups (~40-60 s); run by make test-all
 def test_resume_after_sigkill_loses_and_repeats_nothing(studies, tmp_path):
     src = studies["two"]
@@ -192,9 +215,19 @@ def test_resume_after_sigkill_loses_and_repeats_nothing(studies, tmp_path):
             assert proc.poll() is None, "study finished or died before it could be killed"
             assert time.time() - t0 < 120
             time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)   # the runner and its workers, mid-study
+        workers = _children(proc.pid)
+        os.kill(proc.pid, signal.SIGKILL)     # the runner only, mid-study
         proc.wait()
+        t_kill = time.time()
+        while any(_alive(w) for w in workers) and time.time() - t_kill < 20.0:
+            time.sleep(0.1)
+        # the workers notice their parent is gone (polled every PARENT_POLL_S) and exit
+        assert workers and not any(_alive(w) for w in workers), workers
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)   # anything left of the group
+        except ProcessLookupError:
+            pass
     n_before = _count(out / "study.sqlite")
     assert 1 <= n_before < 6
     done = subprocess.run(cmd + ["--json"], cwd=REPO, capture_output=True, text=True, timeout=300)
