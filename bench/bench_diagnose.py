@@ -36,7 +36,8 @@ def main() -> None:
     print(f"diagnosis, whole catalogue: {t_diag:7.1f} s wall (target <= {TARGET_S:.0f} s; "
           f"{d['simulations']} simulations, {d['simulation_wall_s']:.1f} s integrating)")
     print(f"verdict {d['verdict']}, winners {d['winners']}, fitted {d['extended_overrides']}, "
-          f"speed gain {d['gain_pct']['speed_mps']:.0f} %")
+          f"speed gain {d['gain_pct']['speed_mps']:.0f} % on the model part "
+          f"(raw {d['gain_pct_raw']['speed_mps']:.0f} %; logger noise {d['noise_rms']['speed_mps']:.3f} m/s)")
 
 
 if __name__ == "__main__":

@@ -58,6 +58,9 @@ DriverInternals = namedview("DriverInternals", ["s_hint_m", "speed_integral", "s
                                                 "shift_end_time_s", "throttle_cap", "brake_cap"])
 
 
+YAW_FEEDBACK_S = 0.3     # s: steer (rad) per rad/s of yaw-rate error beyond the dead band
+
+
 @dataclass
 class DriverParams:
     """Preview-driver settings. Every number is an assumption, see docs/assumptions.d/driver.md."""
@@ -76,8 +79,11 @@ class DriverParams:
     understeer_lift_band_rad: float = field(default=0.05, metadata={"min": 1e-3})
     # yaw-rate feedback (counter-steer): steer - yaw_damping_s x (yaw rate - u k_pp) beyond a
     # dead band; u k_pp is the yaw rate of the pure-pursuit arc to the preview point (the
-    # steer stays bounded by the front-slip limit)
-    yaw_damping_s: float = field(default=0.3, metadata={"min": 0.0})
+    # steer stays bounded by the front-slip limit). Off by default: a save at the limit makes
+    # the lap's response to the car's parameters rough, which the diagnosis cannot fit
+    # (docs/assumptions.d/driver.md); YAW_FEEDBACK_S is the value that carries the validation
+    # car over the turn-6 crest.
+    yaw_damping_s: float = field(default=0.0, metadata={"min": 0.0})
     yaw_deadband_radps: float = field(default=0.3, metadata={"min": 0.0})
     # speed tracking
     speed_preview_time_s: float = field(default=0.25, metadata={"min": 0.0})

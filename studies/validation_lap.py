@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 
 from lmp2drake.car import REPO_ROOT, load_car
+from lmp2drake.driver import YAW_FEEDBACK_S, DriverParams
 from lmp2drake.metrics import lap_summary
 from lmp2drake.plots import plot_gg, plot_lap
 from lmp2drake.simulate import simulate
@@ -29,18 +30,23 @@ TARGETS = {"distance": 0.02, "v_max_kph": 0.05, "v_min_kph": 0.10, "peaks_g": 0.
 # wheel with the 0.7 balance give 0.98 g at full command (docs/assumptions.md), 0.83 g at the
 # driver's 85 %, where the logger saw just over 1 g.
 BRAKE_SENSITIVITY = {"brakes.torque_scale": 1.25}
-COLUMNS = {"elevation": (True, {}), "flat": (False, {}),
-           "flat, brake torque x1.25": (False, BRAKE_SENSITIVITY)}
+# The default driver spins over the turn-6 crest with elevation; the yaw-rate feedback
+# (DriverParams.yaw_damping_s, off by default) carries the car over it.
+COLUMNS = {"elevation": (True, {}, 0.0),
+           "elevation, yaw-rate feedback": (True, {}, YAW_FEEDBACK_S),
+           "flat": (False, {}, 0.0),
+           "flat, brake torque x1.25": (False, BRAKE_SENSITIVITY, 0.0)}
 
 
-def run(out: Path, tag: str, elevation: bool, overrides: dict):
+def run(out: Path, tag: str, elevation: bool, overrides: dict, yaw_feedback_s: float):
     r = simulate(car=load_car("lmp2-2sds", overrides), track=load_track("zwartkops"),
-                 duration_s=62.0, driver="validation", road="smooth", seed=0, elevation=elevation)
+                 duration_s=62.0, driver="validation", road="smooth", seed=0, elevation=elevation,
+                 driver_params=DriverParams(yaw_damping_s=yaw_feedback_s))
     d = out / tag.replace(", ", "_").replace(" ", "_")
     d.mkdir(parents=True, exist_ok=True)
     summary = {"status": r.status, "failure": None if r.failure is None else vars(r.failure),
                "wall_s": r.wall_s, "realtime_factor": r.realtime_factor,
-               "overrides": overrides} | lap_summary(r.log)
+               "overrides": overrides, "yaw_damping_s": yaw_feedback_s} | lap_summary(r.log)
     if len(r.log):
         gear = r.log["gear"].to_numpy()
         summary["time_share_gears_2_4"] = float(((gear >= 2) & (gear <= 4)).mean())
@@ -63,8 +69,8 @@ def table(track_length_m: float, runs: dict) -> str:
     rows.append(f"| distance in 62 s | the lap, {track_length_m:.0f} m (our track) | within 2 % | "
                 f"{cells('distance_m', '{:.0f} m')} |")
     rows.append("| distance error | | | " + " | ".join(
-        f"{100 * (runs[t]['distance_m'] / track_length_m - 1):+.1f} %" if "distance_m" in runs[t]
-        else "" for t in tags) + " |")
+        f"{100 * (runs[t]['distance_m'] / track_length_m - 1):+.1f} %"
+        if "distance_m" in runs[t] and runs[t]["status"] == "ok" else "(stopped)" for t in tags) + " |")
     for key, label, unit, tol in (("v_max_kph", "v max", "km/h", "5 %"),
                                   ("v_min_kph", "v min (turn 2)", "km/h", "10 %")):
         rows.append(f"| {label} | {MEASURED[key]} {unit} | {tol} | {cells(key, '{:.1f}')} |")
@@ -72,7 +78,10 @@ def table(track_length_m: float, runs: dict) -> str:
                        ("ax_peak_brake_g", "peak brake ax")):
         rows.append(f"| {label} | {MEASURED[key]} g | 0.15 g | {cells(key, '{:.2f} g')} |")
     rows.append(f"| time in gears 2-4 | mostly | | {cells('time_share_gears_2_4', '{:.0%}')} |")
-    rows.append("| status | | | " + " | ".join(runs[t]["status"] for t in tags) + " |")
+    rows.append("| status | | | " + " | ".join(
+        runs[t]["status"] + ("" if runs[t]["failure"] is None else
+                             " at {time_s:.1f} s, {distance_m:.0f} m".format(**runs[t]["failure"]))
+        for t in tags) + " |")
     return "\n".join(rows)
 
 
@@ -81,7 +90,7 @@ def main() -> None:
     ap.add_argument("--out", default="out/validation")
     args = ap.parse_args()
     out = Path(args.out)
-    runs = {tag: run(out, tag, elev, ov) for tag, (elev, ov) in COLUMNS.items()}
+    runs = {tag: run(out, tag, *spec) for tag, spec in COLUMNS.items()}
     length = load_track("zwartkops").length
     md = table(length, runs)
     (out / "validation.json").write_text(json.dumps(runs, indent=2) + "\n")

@@ -17,7 +17,7 @@ from lmp2drake.brakes import BrakeParams
 from lmp2drake.car import load_car
 from lmp2drake.car_forces import PacejkaTyreSet
 from lmp2drake.diagram import make_car_diagram, make_simulator, set_static_state
-from lmp2drake.driver import DriverParams, PreviewDriver, steering_wheel_angle_deg
+from lmp2drake.driver import YAW_FEEDBACK_S, DriverParams, PreviewDriver, steering_wheel_angle_deg
 from lmp2drake.errors import InputError
 from lmp2drake.powertrain import PowertrainParams, overall_ratio, RPM_PER_RADPS
 from lmp2drake.roads_basic import FlatRoad
@@ -89,13 +89,15 @@ def test_car_left_of_the_line_steers_right_by_pure_pursuit(rig, offset):
     # the curvature integral adds h / T_i * L * (k_pp - 0) in the same direction
     k_pp = 2 * yt / (xt * xt + yt * yt)
     corr = 0.01 / 0.25 * 2.9 * k_pp
-    # not yawing, the car is short of the arc's yaw rate 40 k_pp; beyond the 0.3 rad/s dead band
-    # (at 2 m: 0.36 rad/s) the yaw-rate term steers further by 0.3 s x the excess
-    p = DriverParams()
+    assert cmd[0] == pytest.approx(expected + corr, rel=1e-3)
+    # with the yaw-rate feedback on: not yawing, the car is short of the arc's yaw rate 40 k_pp;
+    # beyond the 0.3 rad/s dead band (at 2 m: 0.36 rad/s) the steer goes further by 0.3 s x the
+    # excess
+    p = DriverParams(yaw_damping_s=YAW_FEEDBACK_S)
+    cmd_fb, _, _ = update(rig, xs, params=p)
     excess = max(abs(40.0 * k_pp) - p.yaw_deadband_radps, 0.0)
-    yaw = -p.yaw_damping_s * excess
     assert (excess > 0.0) == (offset == 2.0)
-    assert cmd[0] == pytest.approx(expected + corr + yaw, rel=1e-3)
+    assert cmd_fb[0] == pytest.approx(expected + corr - p.yaw_damping_s * excess, rel=1e-3)
     assert internals[1 - 1] == pytest.approx(500.0, abs=1e-6)   # s_hint = projected s
 
 
@@ -205,9 +207,9 @@ def test_yaw_rate_beyond_the_dead_band_counter_steers(rig, wz):
     _, _, cd, _, _ = rig
     xs = state(rig, speed=40.0, wheel_speed=40.0 / RE)
     xs[cd.model.chassis_v0 + 2] = wz
-    cmd, _, _ = update(rig, xs)
-    cmd0, _, _ = update(rig, xs, params=DriverParams(yaw_damping_s=0.0))
-    p = DriverParams()
+    p = DriverParams(yaw_damping_s=YAW_FEEDBACK_S)
+    cmd, _, _ = update(rig, xs, params=p)
+    cmd0, _, _ = update(rig, xs)                      # the default: no yaw-rate feedback
     excess = max(abs(wz) - p.yaw_deadband_radps, 0.0)
     assert cmd[0] - cmd0[0] == pytest.approx(-math.copysign(p.yaw_damping_s * excess, wz), abs=1e-12)
     if excess > 0.0:
@@ -216,19 +218,19 @@ def test_yaw_rate_beyond_the_dead_band_counter_steers(rig, wz):
 
 def test_counter_steer_carries_the_validation_car_over_the_turn_6_crest():
     """The 2 SDS car at the validation limits with the real elevation: over the crest of turn 6
-    (~52 s) the inside front unloads, the rear steps out and, without the yaw-rate term, the
-    car spins; with it the car stays on the road."""
+    (~52 s) the inside front unloads, the rear steps out and, with the default driver (no
+    yaw-rate feedback), the car spins; with the feedback on it stays on the road."""
     from lmp2drake.simulate import simulate
     from lmp2drake.track import load_track
 
     car, track = load_car("lmp2-2sds"), load_track("zwartkops")
     runs = {k: simulate(car=car, track=track, duration_s=54.0, driver="validation", road="smooth",
                         elevation=True, driver_params=DriverParams(yaw_damping_s=k))
-            for k in (0.0, DriverParams().yaw_damping_s)}
-    bare = runs[0.0]
+            for k in (0.0, YAW_FEEDBACK_S)}
+    bare = runs[0.0]                                    # the default driver
     assert bare.status == "spin" and 51.0 < bare.failure.time_s <= 53.0, bare.failure
     assert 1900.0 < bare.failure.distance_m < 2000.0
-    ok = runs[DriverParams().yaw_damping_s]
+    ok = runs[YAW_FEEDBACK_S]
     assert ok.status == "ok", ok.failure
     assert ok.log["lateral_offset_m"].abs().max() < 6.0
 
