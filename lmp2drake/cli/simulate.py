@@ -23,6 +23,9 @@ def add_simulate_arguments(p) -> None:
     p.add_argument("--road", default="smooth", help="smooth | flat | iri:<m/km>")
     p.add_argument("--no-elevation", action="store_true", help="drop the track's elevation")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--yaw-feedback-s", type=float, default=0.0, metavar="S",
+                   help="driver's yaw-rate feedback gain, s (0 = off; 0.3 carries the validation "
+                        "car over the turn-6 crest with elevation, docs/assumptions.md)")
     add_set_flag(p)
     p.add_argument("--no-recording", action="store_true", help="skip the Meshcat recording")
     p.add_argument("--no-plots", action="store_true")
@@ -34,6 +37,7 @@ def run_lap(args, *, quiet: bool = False) -> dict:
     from tqdm import tqdm
 
     from ..car import load_car
+    from ..driver import DriverParams
     from ..metrics import lap_summary
     from ..simlog import write_log
     from ..simulate import simulate
@@ -58,7 +62,8 @@ def run_lap(args, *, quiet: bool = False) -> dict:
 
     result = simulate(car=car, track=track, duration_s=args.duration_s, driver=args.driver,
                       road=args.road, seed=args.seed, meshcat=meshcat,
-                      elevation=not args.no_elevation, progress=progress)
+                      elevation=not args.no_elevation, progress=progress,
+                      driver_params=DriverParams(yaw_damping_s=getattr(args, "yaw_feedback_s", 0.0)))
     bar.close()
     write_log(result.log, out)
     summary = {"status": result.status,
@@ -66,7 +71,8 @@ def run_lap(args, *, quiet: bool = False) -> dict:
     summary.update(lap_summary(result.log))
     summary.update({"wall_s": result.wall_s, "realtime_factor": result.realtime_factor,
                     "car": car.name, "track": args.track, "driver": args.driver,
-                    "road": args.road, "elevation": not args.no_elevation, "seed": args.seed})
+                    "road": args.road, "elevation": not args.no_elevation, "seed": args.seed,
+                    "yaw_feedback_s": getattr(args, "yaw_feedback_s", 0.0)})
     if meshcat is not None:
         from ..recording import save_recording
 
