@@ -35,6 +35,8 @@ GRASS_DROP_M = 0.08           # grass verges this far below the road edge
 VERGE_WIDTH_M = 15.0          # grass verge width beyond each edge (follows the road heights)
 PLANE_DROP_M = 0.3            # grass plane this far below the lowest road point
 CAMERA_FAR_M = 3000.0         # the whole circuit (about 700 m across) stays inside the far plane
+CAR_PREFIX = "car"            # MeshcatVisualizerParams.prefix of the car's visualizer
+CAR_PATH = f"/drake/{CAR_PREFIX}"   # where the visualizer puts it (Drake adds /drake)
 AMBIENT_INTENSITY = 0.9
 FILL_INTENSITY = 0.6
 
@@ -51,7 +53,7 @@ def add_visualizer(builder, scene_graph, meshcat: Meshcat, *,
     params = MeshcatVisualizerParams()
     params.role = Role.kIllustration
     params.publish_period = 1.0 / fps
-    params.prefix = "car"
+    params.prefix = CAR_PREFIX
     vis = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
     vis.set_name("meshcat_visualizer")
     return vis
@@ -172,9 +174,53 @@ def start_recording(visualizer: MeshcatVisualizer):
     return visualizer.StartRecording(set_transforms_while_recording=False)
 
 
-def save_recording(meshcat: Meshcat, visualizer: MeshcatVisualizer, path: str | Path) -> Path:
-    """Stop the recording, publish it and write ``meshcat.StaticHtml()`` to ``path``."""
+def follow_car(meshcat: Meshcat, visualizer: MeshcatVisualizer, log, *,
+               paths: tuple[str, ...] = (CAR_PATH, "/track"), fps: float = RECORDING_FPS) -> int:
+    """Make the recording a chase view: at every frame, move the world (the car under
+    ``/drake/car`` and the track under ``/track``) so that the chassis origin sits at the origin
+    of the view with its heading along +x, and put the camera behind it.
+
+    Why the world moves and not the camera: a meshcat animation can move ``/Cameras/default``,
+    but the viewer keeps looking at a fixed point (the orbit target is not animatable, and
+    ``StaticHtml()`` does not keep a target). ``log``: the simulation log (``time_s``,
+    ``x_m``, ``y_m``, ``z_m``, ``yaw_rad`` of the chassis origin in W). Returns the number of
+    frames written. Call it after the run, before :func:`save_recording`.
+    """
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    t = log["time_s"].to_numpy(float)
+    if len(t) < 2:
+        return 0
+    cols = [log[c].to_numpy(float) for c in ("x_m", "y_m", "z_m")]
+    yaw = np.unwrap(log["yaw_rad"].to_numpy(float))
+    anim = visualizer.get_mutable_recording()
+
+    def view(ti: float) -> RigidTransform:
+        x, y, z = (float(np.interp(ti, t, c)) for c in cols)
+        R = RotationMatrix.MakeZRotation(-float(np.interp(ti, t, yaw)))
+        return RigidTransform(R, R.multiply(np.array([-x, -y, -z])))
+
+    n = int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1
+    for i in range(n):
+        X = view(t[0] + i / fps)
+        for p in paths:
+            anim.SetTransform(i, p, X)
+    for p in paths:            # the view before the animation plays: the first frame
+        meshcat.SetTransform(p, view(t[0]))
+    set_chase_camera(meshcat, 0.0, 0.0, 0.0, 0.0)
+    return n
+
+
+def save_recording(meshcat: Meshcat, visualizer: MeshcatVisualizer, path: str | Path, *,
+                   follow=None) -> Path:
+    """Stop the recording, publish it and write ``meshcat.StaticHtml()`` to ``path``.
+
+    ``follow``: the run's log, to make the recording a chase view (:func:`follow_car`);
+    without it the camera stays where it was put (at the start).
+    """
     visualizer.StopRecording()
+    if follow is not None:
+        follow_car(meshcat, visualizer, follow)
     visualizer.PublishRecording()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

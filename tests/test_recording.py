@@ -110,6 +110,33 @@ def test_headless_chromium_renders_the_3d_view(html, tmp_path):
     assert green > 0.05 * rgb.shape[0] * rgb.shape[1], green
 
 
+@pytest.mark.skipif(browser.find_chromium() is None,
+                    reason="/usr/bin/chromium absent: run tools/install-chromium.sh (make test does)")
+def test_chase_view_keeps_the_car_in_the_picture(tmp_path, track):
+    """3 s of the lap from 44.44 m/s (~135 m): with ``follow`` the car is still in the middle of
+    the picture at the end of the recording; with the camera left at the start it is not."""
+    from pydrake.geometry import Meshcat
+
+    from lmp2drake.simulate import simulate
+
+    def shot(follow: bool):
+        meshcat = Meshcat()
+        r = simulate(car=load_car("lmp2-3sds"), track=track, duration_s=3.0, meshcat=meshcat)
+        assert r.log["distance_m"].iloc[-1] > 120.0
+        html = recording.save_recording(meshcat, r.meta["visualizer"], tmp_path / f"{follow}.html",
+                                        follow=r.log if follow else None)
+        png = browser.screenshot_html(html, tmp_path / f"{follow}.png", width=640, height=400,
+                                      wait_s=4.0)             # past the end of the animation
+        rgb = browser.read_rgb(png)
+        centre = rgb[100:300, 160:480]
+        return int(np.all(np.abs(centre - BODY_BLUE) < 0.12, axis=2).sum())
+
+    with_follow, without = shot(True), shot(False)
+    print("blue pixels in the centre, follow / static:", with_follow, without)
+    assert with_follow > 300, with_follow
+    assert without < 0.1 * with_follow, (with_follow, without)
+
+
 def test_blank_page_is_blank(tmp_path):
     from PIL import Image
 

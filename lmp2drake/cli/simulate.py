@@ -76,7 +76,8 @@ def run_lap(args, *, quiet: bool = False) -> dict:
     if meshcat is not None:
         from ..recording import save_recording
 
-        save_recording(meshcat, result.meta["visualizer"], out / "recording.html")
+        save_recording(meshcat, result.meta["visualizer"], out / "recording.html",
+                       follow=result.log)
     if not args.no_plots and len(result.log):
         from ..plots import plot_gg, plot_lap, plot_pitch_roll
 
