@@ -819,8 +819,9 @@ class CarForces(LeafSystem):
                 dampers: list[float] | None = None, gear_state: tuple[int, bool] | None = None):
         """Generalised forces (list of nv floats) and wheel data for state ``x``, command ``cmd``.
 
-        ``dampers``: the 6 damper strokes (continuous state); None means the dampers carry no
-        force (a static evaluation, as on the K&C rig). ``gear_state``: (gear, drive cut);
+        ``dampers``: the 6 damper strokes (m; in a diagram, the state of the Integrator that
+        :func:`connect_car_forces` adds); None means the dampers carry no force (a static
+        evaluation, as on the K&C rig). ``gear_state``: (gear, drive cut);
         None means the powertrain's initial gear, no shift. With ``parts`` (a dict), the
         spin-joint torques ``drive``, ``brake`` and ``rolling`` (4 each, N m), the aero
         generalised 6-vector ``aero`` and the damper forces ``damper`` (6, N) are stored in it.
