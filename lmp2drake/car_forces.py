@@ -792,8 +792,7 @@ class CarForces(LeafSystem):
 
     def powertrain_state(self, context) -> tuple[int, bool]:
         """(gear, drive cut by a shift in progress) in ``context``."""
-        gear, shift_end = context.get_discrete_state(self._gear_index).get_value().tolist()
-        return int(gear), context.get_time() < shift_end
+        return self._gear_cut(context)
 
     def damper_state(self, context) -> list[float]:
         """The six damper strokes (m) this system sees in ``context`` (its own context)."""
@@ -857,23 +856,20 @@ class CarForces(LeafSystem):
         gear, shift_end = context.get_discrete_state_vector().get_value().tolist()
         return int(gear), context.get_time() < shift_end
 
+    def _context_inputs(self, context):
+        """(plant state, command, damper strokes, gear, drive cut) of ``context``."""
+        gear, cut = self._gear_cut(context)
+        return (self._state_port.Eval(context), self._command_port.Eval(context),
+                self._damper_port.Eval(context), gear, cut)
+
     def _context_compute(self, context):
         """Evaluate the kernel for ``context`` into the scratch vector (returned)."""
-        x = self._state_port.Eval(context)
-        cmd = self._command_port.Eval(context)
-        d = self._damper_port.Eval(context)
-        gear, cut = self._gear_cut(context)
-        if self._external_road:
-            fill_external_road(self._road, x, self._CF, self._G, self._rf)
-        car_forces_kernel(x, cmd, d, True, gear, cut, self._CF, self._G, self._rf,
-                          *self._road_arrays, self._out)
+        x, cmd, d, gear, cut = self._context_inputs(context)
+        self._run(x, cmd, d, True, gear, cut, self._out)
         return self._out
 
     def _CalcForcesAndRates(self, context, output):
-        x = self._state_port.Eval(context)
-        cmd = self._command_port.Eval(context)
-        d = self._damper_port.Eval(context)
-        gear, cut = self._gear_cut(context)
+        x, cmd, d, gear, cut = self._context_inputs(context)
         if self._external_road:
             fill_external_road(self._road, x, self._CF, self._G, self._rf)
         cells, lanes, seg = self._road_arrays

@@ -454,23 +454,21 @@ def compare(dir_2sds: str | Path, dir_3sds: str | Path, out: str | Path, *, rig:
     # Figures
     figs = []
     c2b, c2o, c3b, c3o = r2.cars["baseline"], r2.cars["optimum"], r3.cars["baseline"], r3.cars["optimum"]
-    figs.append(("5.1 Damper curves, 2 SDS", _damper_fig({
-        "front original": (c2b.front.damper, c2b.front.damper_scale, "b-"),
-        "front optimised": (c2o.front.damper, c2o.front.damper_scale, "b--"),
-        "rear original": (c2b.rear.damper, c2b.rear.damper_scale, "r-"),
-        "rear optimised": (c2o.rear.damper, c2o.rear.damper_scale, "r--")},
+    def dampers(a, b, label_a, label_b):
+        """The four curves (front and rear of cars ``a`` and ``b``) of a damper figure."""
+        return {f"front {label_a}": (a.front.damper, a.front.damper_scale, "b-"),
+                f"front {label_b}": (b.front.damper, b.front.damper_scale, "b--"),
+                f"rear {label_a}": (a.rear.damper, a.rear.damper_scale, "r-"),
+                f"rear {label_b}": (b.rear.damper, b.rear.damper_scale, "r--")}
+
+    figs.append(("5.1 Damper curves, 2 SDS", _damper_fig(
+        dampers(c2b, c2o, "original", "optimised"),
         "Optimised damper curves, 2 SDS", out / "fig5_1_dampers_2sds.png")))
-    figs.append(("5.2 Damper curves, 3 SDS", _damper_fig({
-        "front original": (c3b.front.damper, c3b.front.damper_scale, "b-"),
-        "front optimised": (c3o.front.damper, c3o.front.damper_scale, "b--"),
-        "rear original": (c3b.rear.damper, c3b.rear.damper_scale, "r-"),
-        "rear optimised": (c3o.rear.damper, c3o.rear.damper_scale, "r--")},
+    figs.append(("5.2 Damper curves, 3 SDS", _damper_fig(
+        dampers(c3b, c3o, "original", "optimised"),
         "Optimised damper curves, 3 SDS", out / "fig5_2_dampers_3sds.png")))
-    figs.append(("5.3 Optimised dampers, 2 against 3 SDS", _damper_fig({
-        "front 2 SDS": (c2o.front.damper, c2o.front.damper_scale, "b-"),
-        "front 3 SDS": (c3o.front.damper, c3o.front.damper_scale, "b--"),
-        "rear 2 SDS": (c2o.rear.damper, c2o.rear.damper_scale, "r-"),
-        "rear 3 SDS": (c3o.rear.damper, c3o.rear.damper_scale, "r--")},
+    figs.append(("5.3 Optimised dampers, 2 against 3 SDS", _damper_fig(
+        dampers(c2o, c3o, "2 SDS", "3 SDS"),
         "Optimised dampers, 2 SDS and 3 SDS", out / "fig5_3_dampers_compare.png")))
     runs = {"2 SDS optimised": r2.logs["optimum"], "3 SDS optimised": r3.logs["optimum"]}
     figs.append(("5.4 Pitch against distance", _save(plots.line_figure(runs, "pitch_rad"),
