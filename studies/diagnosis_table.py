@@ -185,10 +185,21 @@ def main(argv=None) -> int:
                     help="rewrite table.md/table.json from the finished cases, run nothing")
     ap.add_argument("--out", type=Path, default=None,
                     help="default: studies/results/diagnosis_table/<label>")
+    ap.add_argument("--shard", default="0/1",
+                    help="K/N: run only the cases whose index is K mod N (N processes share "
+                         "one folder; each case is written by one of them)")
     a = ap.parse_args(argv)
     a.out = a.out or OUT_DEFAULT / "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in a.label)
     if a.n < 1:
         print("diagnosis_table: --n: expected >= 1", file=sys.stderr)
+        return 2
+    try:
+        shard_k, shard_n = (int(x) for x in a.shard.split("/"))
+        if not 0 <= shard_k < shard_n:
+            raise ValueError
+    except ValueError:
+        print(f"diagnosis_table: --shard: expected K/N with 0 <= K < N, found {a.shard!r}",
+              file=sys.stderr)
         return 2
     cases_dir = a.out / "cases"
     cases_dir.mkdir(parents=True, exist_ok=True)
@@ -200,7 +211,8 @@ def main(argv=None) -> int:
     cases = draw_cases(a.n, SEED)
     (a.out / "cases.json").write_text(json.dumps(cases, indent=1))
     track = load_track("zwartkops")
-    bar = tqdm(cases, desc="diagnosis cases", unit="case", file=sys.stderr)
+    mine = [c for i, c in enumerate(cases) if i % shard_n == shard_k]
+    bar = tqdm(mine, desc="diagnosis cases", unit="case", file=sys.stderr)
     for case in bar:
         f = cases_dir / f"{case['id']}.json"
         bar.set_postfix_str(case["id"])
