@@ -57,19 +57,15 @@ import numpy as np
 
 from lmp2drake.core.errors import InputError
 from lmp2drake.core.units import GRAVITY
+from lmp2drake.driver import qss_kernel
 from lmp2drake.tyres.mf_file import MFTyre
-from lmp2drake.tyres.mf_peaks import PeakTable, peak_table
+from lmp2drake.tyres.mf_peaks import peak_table
+from lmp2drake.tyres.pac89 import TyreProperties, effective_rolling_radius
 from lmp2drake.tyres.sets import ROLLING_RESISTANCE_COEFF
-from lmp2drake.tyres.pac89 import (
-    TyreProperties,
-    effective_rolling_radius,
-    pac89_fx_factors,
-    pac89_fy_factors,
-)
-from lmp2drake.vehicle.aero import AeroParams, aero_loads
+from lmp2drake.vehicle.aero import AeroParams, aero_array
 from lmp2drake.vehicle.brakes import BrakeParams, brake_force_N
 from lmp2drake.vehicle.model import VehicleModel, static_pose
-from lmp2drake.vehicle.powertrain import PowertrainParams, wheel_drive_torque
+from lmp2drake.vehicle.powertrain import PowertrainParams, powertrain_array
 
 # A (docs/assumptions.d/driver.md): speed grid of the envelope tables.
 ENVELOPE_V_MAX_MPS = 110.0
@@ -103,25 +99,6 @@ VALIDATION = DriverLimits(drive=0.90, brake=0.85, corner_left=0.97, corner_right
 DOE = DriverLimits(drive=0.55, brake=0.70, corner_left=0.70, corner_right=0.70)
 
 
-def _peak_fy(props, fz_N: float) -> float:
-    """Pac89 lateral peak D_y (N) at load ``fz_N`` (camber-free, offsets ignored: the
-    dissertation assumes equal peaks for + and - slip); an MF tyre's :class:`PeakTable`."""
-    if isinstance(props, PeakTable):
-        return props.fy(fz_N)
-    if fz_N <= 0.0:
-        return 0.0
-    return pac89_fy_factors(props.a, fz_N * 1e-3, 0.0, math, props.mu_y_scale)[2]
-
-
-def _peak_fx(props, fz_N: float) -> float:
-    """Pac89 longitudinal peak D_x (N) at load ``fz_N``; an MF tyre's :class:`PeakTable`."""
-    if isinstance(props, PeakTable):
-        return props.fx(fz_N)
-    if fz_N <= 0.0:
-        return 0.0
-    return pac89_fx_factors(props.b, fz_N * 1e-3, math, props.mu_x_scale)[2]
-
-
 @dataclass(frozen=True)
 class _AxleData:
     """What the envelope needs of the car: masses, static loads (per tyre, N), lengths (m)."""
@@ -149,15 +126,6 @@ class _AxleData:
                    x_front=setup.corners[0].wheel_centre_V[0],
                    x_rear=setup.corners[2].wheel_centre_V[0])
 
-    def front_share(self, x_cop: float) -> float:
-        """Share of the downforce on the front axle for a centre of pressure at ``x_cop`` (m, V)."""
-        return min(max((x_cop - self.x_rear) / (self.x_front - self.x_rear), 0.0), 1.0)
-
-    def loads_with_downforce(self, down_N: float, x_cop: float) -> tuple[float, float]:
-        """(front, rear) load per tyre (N) with the downforce split by its centre of pressure."""
-        share_f = self.front_share(x_cop)
-        return self.fz_f0 + 0.5 * down_N * share_f, self.fz_r0 + 0.5 * down_N * (1.0 - share_f)
-
 
 def _ride_pitch_deg(vehicle: VehicleModel, tyre, aero, v, pitch_deg: float | None) -> np.ndarray:
     """alpha_p (deg, nose up +) at each grid speed: fixed, or the quasi-static ride attitude.
@@ -174,79 +142,8 @@ def _ride_pitch_deg(vehicle: VehicleModel, tyre, aero, v, pitch_deg: float | Non
     c_f, c_r = (1.0 / (1.0 / k + 1.0 / kt) for k in k_w)
     _, theta = static_pose(setup, kt, tyre.unloaded_radius_m)
     pitch_static = -math.degrees(theta)
-    span = axles.x_front - axles.x_rear
-    pitches = np.zeros(len(v))
-    for i, vi in enumerate(v.tolist()):
-        p_i = pitch_static
-        for _ in range(_LOAD_TRANSFER_ITERATIONS):
-            _, down, x_cop = aero_loads(aero, vi, 0.0, p_i)
-            share_f = axles.front_share(x_cop)
-            dz_f = 0.5 * down * share_f / c_f
-            dz_r = 0.5 * down * (1.0 - share_f) / c_r
-            p_new = pitch_static + math.degrees((dz_r - dz_f) / span)
-            if abs(p_new - p_i) < 1e-7:
-                break
-            p_i = 0.5 * (p_i + p_new)
-        pitches[i] = p_i
-    return pitches
-
-
-def _lateral_capacity(axles: _AxleData, tyre, rear_tyre, fzf: float, fzr: float) -> float:
-    """ay (m/s^2) where the weaker axle saturates (fixed point with lateral load transfer)."""
-    ay = ay_new = 0.0
-    for _ in range(_LOAD_TRANSFER_ITERATIONS):
-        dff = axles.m_f * ay * axles.h / axles.t_f
-        dfr = axles.m_r * ay * axles.h / axles.t_r
-        cap_f = _peak_fy(tyre, fzf + dff) + _peak_fy(tyre, fzf - dff)
-        cap_r = _peak_fy(rear_tyre, fzr + dfr) + _peak_fy(rear_tyre, fzr - dfr)
-        ay_new = min(cap_f / axles.m_f, cap_r / axles.m_r)
-        if abs(ay_new - ay) < 1e-9:
-            break
-        ay = ay_new
-    return ay_new
-
-
-def _engine_force(pt: PowertrainParams, v: float, r_e: float) -> float:
-    """Best drive force (N) over the gears within the rev limit, full throttle, at ``v``."""
-    omega = v / r_e
-    best = 0.0
-    for g in range(1, pt.n_gears + 1):
-        rpm = omega * pt.final_drive_ratio / pt.gear_ratios[g - 1] * 60.0 / (2 * math.pi)
-        if rpm > pt.rev_limit_rpm:
-            continue
-        best = max(best, wheel_drive_torque(pt, 1.0, omega, g) / r_e)
-    return best
-
-
-def _drive_tyre_force(axles: _AxleData, rear_tyre, fzr: float) -> float:
-    """Traction limit (N) of the rear tyres with longitudinal load transfer."""
-    F = F_new = 0.0
-    for _ in range(_LOAD_TRANSFER_ITERATIONS):
-        F_new = 2.0 * _peak_fx(rear_tyre, fzr + 0.5 * F * axles.h / axles.L)
-        if abs(F_new - F) < 1e-6:
-            break
-        F = F_new
-    return F_new
-
-
-def _brake_tyre_force(axles: _AxleData, tyre, rear_tyre, fzf: float, fzr: float,
-                      front_torque_share: float) -> float:
-    """Tyre-limited brake force (N) at a fixed balance: the first axle at its peak limits it."""
-    F = F_new = 0.0
-    for _ in range(_LOAD_TRANSFER_ITERATIONS):
-        dfz = 0.5 * F * axles.h / axles.L
-        cap_f = 2.0 * _peak_fx(tyre, fzf + dfz)
-        cap_r = 2.0 * _peak_fx(rear_tyre, fzr - dfz)
-        caps = []
-        if front_torque_share > 0.0:
-            caps.append(cap_f / front_torque_share)
-        if front_torque_share < 1.0:
-            caps.append(cap_r / (1.0 - front_torque_share))
-        F_new = min(caps)
-        if abs(F_new - F) < 1e-6:
-            break
-        F = F_new
-    return F_new
+    return qss_kernel.ride_pitches(np.asarray(v, float), aero_array(aero), pitch_static, c_f, c_r,
+                                   axles.x_front, axles.x_rear, _LOAD_TRANSFER_ITERATIONS)
 
 
 class GGVEnvelope:
@@ -321,18 +218,15 @@ class GGVEnvelope:
             tyre = peak_table(tyre)
         if isinstance(rear_tyre, MFTyre):
             rear_tyre = peak_table(rear_tyre)
-        n = len(v)
-        ay_max = np.zeros(n); f_eng = np.zeros(n); f_dt = np.zeros(n)
-        f_btyre = np.zeros(n); f_res = np.zeros(n)
-        f_bt = np.full(n, brake_force_N(brakes, 1.0, r_e))
-        for i, vi in enumerate(v.tolist()):
-            drag, down, x_cop = aero_loads(aero, vi, 0.0, pitches[i])
-            fzf, fzr = axles.loads_with_downforce(down, x_cop)
-            ay_max[i] = _lateral_capacity(axles, tyre, rear_tyre, fzf, fzr)
-            f_eng[i] = _engine_force(pt, vi, r_e)
-            f_dt[i] = _drive_tyre_force(axles, rear_tyre, fzr)
-            f_btyre[i] = _brake_tyre_force(axles, tyre, rear_tyre, fzf, fzr, brakes.front_balance)
-            f_res[i] = drag + crr * (axles.mass_kg * GRAVITY + down)
+        geom = (axles.m_f, axles.m_r, axles.h, axles.t_f, axles.t_r, axles.L, axles.x_front,
+                axles.x_rear)
+        ay_max, f_eng, f_dt, f_btyre, f_res = qss_kernel.envelope_tables(
+            v, pitches, aero_array(aero), geom, (axles.fz_f0, axles.fz_r0), axles.mass_kg,
+            qss_kernel.tyre_pack(tyre), qss_kernel.tyre_pack(rear_tyre), powertrain_array(pt),
+            np.asarray(pt.gear_ratios, float), float(pt.final_drive_ratio),
+            float(pt.rev_limit_rpm), r_e, float(brakes.front_balance), crr, GRAVITY,
+            _LOAD_TRANSFER_ITERATIONS)
+        f_bt = np.full(len(v), brake_force_N(brakes, 1.0, r_e))
         desc = {"pitch_deg": pitches, "rolling_radius_m": r_e, "mass_kg": axles.mass_kg,
                 "axle_mass_kg": (axles.m_f, axles.m_r), "static_tyre_load_N": (axles.fz_f0, axles.fz_r0),
                 "cog_height_m": axles.h, "wheelbase_m": axles.L, "track_m": (axles.t_f, axles.t_r)}
@@ -419,16 +313,6 @@ def apex_speeds(envelope: GGVEnvelope, curvature, limits: DriverLimits, cos_grad
 STEPS = ("heun", "heun_start")
 
 
-def _step(v2: float, a_of, b_of, ds: float) -> float:
-    """Heun (RK2) step of d(v^2)/ds = 2 a(v) over ``ds``: first stage ``a_of`` (the start
-    sample's acceleration as a function of speed), second stage ``b_of`` (the end sample's,
-    or the start's again for the first-order variant); v^2 kept >= 0."""
-    k1 = a_of(math.sqrt(max(v2, 0.0)))
-    v2p = max(v2 + 2.0 * ds * k1, 0.0)
-    k2 = b_of(math.sqrt(v2p))
-    return max(v2 + ds * (k1 + k2), 0.0)
-
-
 def speed_profile(track, envelope: GGVEnvelope, limits: DriverLimits, *,
                   v_start: float | None = None, step: str = "heun") -> tuple[np.ndarray, np.ndarray]:
     """QSS target speed (m/s) at every track sample: ``(s, v_target)`` on ``track.s``.
@@ -446,92 +330,30 @@ def speed_profile(track, envelope: GGVEnvelope, limits: DriverLimits, *,
     end_sample = step == "heun"
     kappa = np.asarray(track.curvature, float)
     grade = np.asarray(track.grade, float)
-    n = len(kappa)
     ds = float(track.ds)
     fc = _corner_fraction(kappa, limits)
     cos_g, kv = vertical_load_factor(track)
     v_apex = apex_speeds(envelope, kappa, limits, cos_g, kv)
-    g_sin = (GRAVITY * np.sin(np.arctan(grade))).tolist()
-    cgl = cos_g.tolist()
-    kvl = (kv / GRAVITY).tolist()
-    kap = np.abs(kappa).tolist()
-    fcl = fc.tolist()
-    fd, fb = limits.drive, limits.brake
-    # Scalar lookups on the envelope grid (plain floats: the passes are sequential).
+    g_sin = GRAVITY * np.sin(np.arctan(grade))
     vg = envelope.v
-    inv_dv = 1.0 / (vg[1] - vg[0])
-    nv = len(vg)
-    ay_t = envelope.ay_max_table.tolist()
-    fe_t = envelope.f_engine.tolist(); fdt_t = envelope.f_drive_tyre.tolist()
-    fbt_t = envelope.f_brake_torque.tolist(); fbty_t = envelope.f_brake_tyre.tolist()
-    fr_t = envelope.f_resist.tolist()
-    m = envelope.mass_kg
-
-    def lookup(v):
-        x = v * inv_dv
-        j = int(x)
-        if j >= nv - 1:
-            j = nv - 2
-            w = 1.0
-        else:
-            w = x - j
-        return j, w
-
-    def lerp(t, j, w):
-        return t[j] + (t[j + 1] - t[j]) * w
-
-    def ellipse(i, v):
-        """(table index, weight, share of the friction ellipse left for ax) at sample i, v."""
-        j, w = lookup(v)
-        lam = cgl[i] + v * v * kvl[i]
-        aym = lerp(ay_t, j, w) * (lam if lam > MIN_LOAD_FACTOR else MIN_LOAD_FACTOR)
-        e = (v * v * kap[i] / fcl[i]) / aym if aym > 0.0 else 1.0
-        return j, w, (math.sqrt(1.0 - e * e) if e < 1.0 else 0.0)
-
-    def accel(i):
-        gs = g_sin[i]
-
-        def a(v):
-            j, w, el = ellipse(i, v)
-            a0 = (min(lerp(fe_t, j, w), lerp(fdt_t, j, w)) - lerp(fr_t, j, w)) / m
-            return fd * (a0 * el if a0 > 0.0 else a0) - gs
-        return a
-
-    def decel(i):
-        gs = g_sin[i]
-
-        def a(v):
-            j, w, el = ellipse(i, v)
-            fx = min(lerp(fbt_t, j, w), lerp(fbty_t, j, w))
-            return fb * (fx + lerp(fr_t, j, w)) / m * el + gs
-        return a
-
-    cap2 = (v_apex * v_apex).tolist()
-    v2 = list(cap2)
+    tables = (envelope.ay_max_table, envelope.f_engine, envelope.f_drive_tyre,
+              envelope.f_brake_torque, envelope.f_brake_tyre, envelope.f_resist,
+              1.0 / (vg[1] - vg[0]), envelope.mass_kg)
+    track_arrays = (cos_g, kv / GRAVITY, np.abs(kappa), fc, g_sin)
+    v2 = v_apex * v_apex
     # Forward pass. Periodic: start where the apex speed is lowest (that point is limited by
     # curvature in the final profile) and go round twice so the wrap is consistent.
+    # The backward pass always wraps (braking for turn 1 of the next lap is needed at the end).
     if v_start is None:
-        i0 = int(np.argmin(v_apex))
-        order = [(i0 + j) % n for j in range(2 * n + 1)]
+        i_start = int(np.argmin(v_apex))
     else:
         if not (math.isfinite(v_start) and v_start >= 0.0):
             raise InputError(f"speed_profile: v_start: expected a finite speed >= 0 m/s, "
                              f"found {v_start!r}")
         v2[0] = float(v_start) ** 2
-        order = list(range(n))
-    for a_idx, b_idx in zip(order, order[1:]):
-        fa = accel(a_idx)
-        nxt = _step(v2[a_idx], fa, accel(b_idx) if end_sample else fa, ds)
-        if nxt < v2[b_idx]:
-            v2[b_idx] = nxt
-    # Backward pass (always wraps: braking for turn 1 of the next lap is needed at the end).
-    i0 = int(np.argmin(v2))
-    order = [(i0 - j) % n for j in range(2 * n + 1)]
-    for a_idx, b_idx in zip(order, order[1:]):
-        fa = decel(a_idx)
-        prv = _step(v2[a_idx], fa, decel(b_idx) if end_sample else fa, ds)
-        if prv < v2[b_idx]:
-            v2[b_idx] = prv
+        i_start = -1
+    v2 = qss_kernel.qss_passes(v2, tables, track_arrays, (float(limits.drive),
+                               float(limits.brake), MIN_LOAD_FACTOR), ds, end_sample, i_start)
     return np.asarray(track.s, float).copy(), np.sqrt(np.asarray(v2))
 
 
