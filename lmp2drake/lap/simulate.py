@@ -716,17 +716,20 @@ def _accelerometer(model, t, bx, by, bz, w, v):
 
 def _track_coordinates(track, p):
     """(s along the track, n to the left, distance unwrapped over laps) of positions ``p`` (m, W)."""
-    s_list, n_list = [], []
-    hint = None
-    for k in range(p.shape[1]):
-        s_k, n_k = track.project(float(p[0, k]), float(p[1, k]), hint)
-        hint = s_k
-        s_list.append(s_k)
-        n_list.append(n_k)
-    s_arr = np.asarray(s_list)
+    if hasattr(track, "project_path"):
+        s_arr, n_arr = track.project_path(p[0], p[1])
+    else:
+        s_list, n_list = [], []
+        hint = None
+        for k in range(p.shape[1]):
+            s_k, n_k = track.project(float(p[0, k]), float(p[1, k]), hint)
+            hint = s_k
+            s_list.append(s_k)
+            n_list.append(n_k)
+        s_arr, n_arr = np.asarray(s_list), np.asarray(n_list)
     L = track.length
     ds = (np.diff(s_arr) + L / 2) % L - L / 2
-    return s_arr, np.asarray(n_list), np.concatenate([[0.0], np.cumsum(ds)]) + s_arr[0]
+    return s_arr, n_arr, np.concatenate([[0.0], np.cumsum(ds)]) + s_arr[0]
 
 
 def _ride_heights(model, road, p, bx, bz):
@@ -734,7 +737,10 @@ def _ride_heights(model, road, p, bx, bz):
     rides = []
     for x_ref in (0.0, -model.setup.wheelbase_m):
         pr = p + bx * x_ref + bz * FLOOR_REF_Z_M
-        zr = np.array([road.height(float(a), float(b)) for a, b in zip(pr[0], pr[1])])
+        if hasattr(road, "height_each"):
+            zr = road.height_each(pr[0], pr[1])
+        else:
+            zr = np.array([road.height(float(a), float(b)) for a, b in zip(pr[0], pr[1])])
         rides.append(pr[2] - zr)
     return rides
 

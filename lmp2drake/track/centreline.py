@@ -118,6 +118,24 @@ def project_point(x, y, s_hint, use_hint, seg, ds, length):
     return walk_polyline(nearest_sample(x, y, seg), x, y, seg, ds, length)
 
 
+@njit
+def project_path_points(x, y, seg, ds, length):
+    """(count projected, s, n) of a path of world points (m): :func:`project_point` of each
+    with the previous s as the hint (none for the first); stops at the first failure."""
+    m = len(x)
+    s_out = np.zeros(m)
+    n_out = np.zeros(m)
+    hint = 0.0
+    for k in range(m):
+        ok, s, n = project_point(x[k], y[k], hint, k > 0, seg, ds, length)
+        if not ok:
+            return k, s_out, n_out
+        s_out[k] = s
+        n_out[k] = n
+        hint = s
+    return m, s_out, n_out
+
+
 class Track:
     """A closed centreline sampled evenly (about 1 m) in the world frame W.
 
@@ -221,6 +239,18 @@ class Track:
         ok, s, n = walk_polyline(int(k), float(x), float(y), self.kernel_segments, self.ds,
                                  self.length)
         return (s, n) if ok else None
+
+    def project_path(self, x, y):
+        """(s, n) arrays (m) of the world points (x[k], y[k]) taken in order as a path: each
+        projected as :meth:`project` with the previous point's s as the hint (the first
+        without), in a compiled loop. Raises ValueError when a point cannot be projected."""
+        x = np.ascontiguousarray(x, dtype=float)
+        y = np.ascontiguousarray(y, dtype=float)
+        ok, s, n = project_path_points(x, y, self.kernel_segments, self.ds, self.length)
+        if ok < len(x):
+            raise ValueError(f"track {self.name!r}: point {ok} of the path "
+                             f"({x[ok]:.1f}, {y[ok]:.1f}) m could not be projected")
+        return s, n
 
     def project(self, x, y, s_hint: float | None = None):
         """World (x, y) -> (s, n): distance along and left offset from the centreline (m).

@@ -298,6 +298,16 @@ def road_height_normal(x, y, s_hint, use_hint, rf, cells, lanes, seg):
     return z, -gx * r, -gy * r, r
 
 
+@njit
+def road_heights(x, y, rf, cells, lanes, seg):
+    """Height z (m) at each world point (x[k], y[k]) (m): :func:`road_height_normal` without a
+    hint, point by point."""
+    z = np.empty(len(x))
+    for k in range(len(x)):
+        z[k] = road_height_normal(x[k], y[k], 0.0, False, rf, cells, lanes, seg)[0]
+    return z
+
+
 class Road:
     """Height and normal of the road surface at world (x, y) or track (s, n) points.
 
@@ -434,6 +444,14 @@ class Road:
             return 0.0
         s, n = self.project(x, y, s_hint)
         return self.height_sn(s, n)
+
+    def height_each(self, x, y) -> np.ndarray:
+        """:meth:`height` at each world point of the arrays ``x``, ``y`` (m), one by one in a
+        compiled loop (the same lookup, so the same values to the last bit; unlike
+        :meth:`height_many`, which projects by a k-d tree)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        y = np.ascontiguousarray(y, dtype=float)
+        return road_heights(x, y, *self._kernel)
 
     def height_and_normal(self, x: float, y: float, s_hint: float | None = None):
         """(z, nx, ny, nz): height (m) and unit upward surface normal in W at world (x, y)."""
