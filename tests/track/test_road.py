@@ -143,3 +143,26 @@ def test_bad_profile_exits_2(tmp_path, capsys):
     assert main(["road", "make", "--iri", "-1", "--length-m", "100", "--seed", "1",
                  "--out", str(p)]) == 2
     assert "--iri" in capsys.readouterr().err
+
+
+def test_path_queries_equal_the_point_queries_bit_for_bit(zw, rough):
+    """The log's compiled loops (issue 19): Road.height_each is Road.height point by point, and
+    Track.project_path is Track.project with the previous s as the hint, to the last bit; a
+    lap's worth of points weaving across the road, plus the flat road's z = 0."""
+    k = np.arange(0, len(zw.s), 3)
+    n = 4.0 * np.sin(0.05 * k)
+    x = zw.x[k] - n * np.sin(zw.heading[k])
+    y = zw.y[k] + n * np.cos(zw.heading[k])
+    z = np.array([rough.height(float(a), float(b)) for a, b in zip(x, y)])
+    assert rough.height_each(x, y).tobytes() == z.tobytes()
+    assert np.all(R.Road.flat().height_each(x, y) == 0.0)
+    s_ref, n_ref, hint = [], [], None
+    for a, b in zip(x, y):
+        s_k, n_k = zw.project(float(a), float(b), hint)
+        s_ref.append(s_k)
+        n_ref.append(n_k)
+        hint = s_k
+    s, n_got = zw.project_path(x, y)
+    assert s.tobytes() == np.array(s_ref).tobytes()
+    assert n_got.tobytes() == np.array(n_ref).tobytes()
+    np.testing.assert_allclose(n_got, n, atol=0.05)    # the offsets the points were built with
