@@ -47,6 +47,9 @@ drive/brake fractions::
 so the scaled ellipse has half-axes ``f_c ay_max`` and ``f_d ax_drive`` / ``f_b ax_brake``, and
 at the apex of a corner (``ay = ay_lim``) no longitudinal acceleration is left.
 
+The envelope's fixed points and the passes run compiled, written once in
+:mod:`lmp2drake.driver.qss_kernel` (bit for bit the interpreted loops they replaced).
+
 Units SI; speeds m/s, accelerations m/s^2 (positive numbers), distances m along the track.
 """
 from __future__ import annotations
@@ -339,7 +342,7 @@ def speed_profile(track, envelope: GGVEnvelope, limits: DriverLimits, *,
     tables = (envelope.ay_max_table, envelope.f_engine, envelope.f_drive_tyre,
               envelope.f_brake_torque, envelope.f_brake_tyre, envelope.f_resist,
               1.0 / (vg[1] - vg[0]), envelope.mass_kg)
-    track_arrays = (cos_g, kv / GRAVITY, np.abs(kappa), fc, g_sin)
+    track_arrays = (cos_g, kv / GRAVITY, np.abs(kappa), np.asarray(fc, float), g_sin)
     v2 = v_apex * v_apex
     # Forward pass. Periodic: start where the apex speed is lowest (that point is limited by
     # curvature in the final profile) and go round twice so the wrap is consistent.
