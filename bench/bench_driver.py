@@ -7,7 +7,9 @@ Rows:
 - floor: ``Track.project`` with a hint, the one unavoidable geometric query per update.
 
 Profile rows: envelope build (``GGVEnvelope.from_vehicle``, the kinematics already cached) and
-one ``speed_profile`` on Zwartkops. A 60 s lap has 6000 driver updates.
+one ``speed_profile`` on Zwartkops, the first call in the process (which includes the vehicle
+build and loading the compiled kernels) beside the best of 5 in a warm process (what a study
+worker pays per run, CPU s). A 60 s lap has 6000 driver updates.
 """
 from __future__ import annotations
 
@@ -40,6 +42,16 @@ def best_us(fn, n: int, repeat: int = 5) -> float:
     return best * 1e6
 
 
+def best_cpu(fn, repeat: int = 5) -> float:
+    """Best process CPU seconds of ``repeat`` calls of ``fn``."""
+    best = float("inf")
+    for _ in range(repeat):
+        c0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - c0)
+    return best
+
+
 def main() -> None:
     car = load_car("lmp2-3sds")
     car_geometry(car)                      # kinematics cache (not the driver's cost)
@@ -52,6 +64,9 @@ def main() -> None:
     t0 = time.perf_counter()
     profile = speed_profile(track, env, VALIDATION, v_start=44.44)
     t_prof = time.perf_counter() - t0
+    vehicle = VehicleModel.build(car)
+    w_env = best_cpu(lambda: GGVEnvelope.from_vehicle(vehicle, tyre=tp))
+    w_prof = best_cpu(lambda: speed_profile(track, env, VALIDATION, v_start=44.44))
 
     cd = make_car_diagram(VehicleModel.build(car), road=FlatRoad(), tyres=tyres, aero=AeroParams(),
                           brakes=BrakeParams(), powertrain=PowertrainParams(),
@@ -87,8 +102,9 @@ def main() -> None:
     print(f"  {'floor: Track.project with hint':44s} {t_floor:7.2f}")
     print(f"  per 60 s lap (6000 updates): {6000 * t_event * 1e-6 * 1e3:.1f} ms")
     print("speed profile (Zwartkops, 2386 samples):")
-    print(f"  GGVEnvelope.from_vehicle: {t_env * 1e3:7.1f} ms")
-    print(f"  speed_profile:        {t_prof * 1e3:7.1f} ms")
+    print(f"  {'':26s}{'first call, wall ms':>20s}{'warm, CPU ms':>14s}")
+    print(f"  {'GGVEnvelope.from_vehicle':26s}{t_env * 1e3:20.1f}{w_env * 1e3:14.1f}")
+    print(f"  {'speed_profile':26s}{t_prof * 1e3:20.1f}{w_prof * 1e3:14.1f}")
 
 
 if __name__ == "__main__":
