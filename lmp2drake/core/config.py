@@ -15,6 +15,7 @@ Field metadata understood here (``dataclasses.field(metadata=...)``):
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import types
@@ -53,9 +54,17 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+# Parsed files per process, keyed by their suffix and text (a study worker reads the same car
+# file for every run; an edited file has another key). Callers get deep copies, so the cached
+# mapping never changes. Size: docs/assumptions.d/studies.md.
+_PARSED: dict = {}
+_PARSED_SIZE = 16
+
+
 def load_mapping(path: str | Path) -> dict:
     """Read a YAML or TOML file into a dict; malformed files (undecodable bytes, repeated
-    keys, bad syntax) raise InputError."""
+    keys, bad syntax) raise InputError. A file whose text was parsed before in this process
+    is not parsed again (a deep copy of that result)."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -64,6 +73,9 @@ def load_mapping(path: str | Path) -> dict:
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: expected UTF-8 text, found undecodable bytes at byte "
                          f"{exc.start}") from None
+    key = (path.suffix.lower(), text)
+    if key in _PARSED:
+        return copy.deepcopy(_PARSED[key])
     try:
         if path.suffix.lower() == ".toml":
             data = tomllib.loads(text)
@@ -78,6 +90,9 @@ def load_mapping(path: str | Path) -> dict:
         raise InputError(f"{path}: malformed TOML ({exc})") from None
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a mapping at the top level, found {type(data).__name__}")
+    if len(_PARSED) >= _PARSED_SIZE:
+        _PARSED.pop(next(iter(_PARSED)))
+    _PARSED[key] = copy.deepcopy(data)
     return data
 
 
