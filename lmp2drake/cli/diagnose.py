@@ -34,6 +34,8 @@ def _text(r: dict) -> str:
                          + ", ".join(f"{k} {v[0]:.4g}..{v[1]:.4g}" for k, v in rng.items())
                          + " along one line; separated by "
                          + (", ".join(c.get("separating_channels", [])) or "no named channel"))
+    for u in r.get("unavailable_causes", []):
+        lines.append(f"  unavailable {u['name']}: {u['unavailable']}")
     for w in r.get("why", []):
         lines.append(f"  why: {w}")
     for ch, g in r["gain_pct"].items():

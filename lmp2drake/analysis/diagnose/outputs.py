@@ -130,8 +130,9 @@ def report_md(r: dict, out: Path) -> str:
             lines.append("- the structure left resembles: " + "; ".join(sig))
         lines.append("")
     if r["unavailable_causes"]:
-        lines += ["Causes not tried (keys not in the model yet): " +
-                  ", ".join(f"{u['name']} ({', '.join(u['missing_keys'])})" for u in r["unavailable_causes"]), ""]
+        lines += ["## Causes not tried", "", "| cause | unavailable |", "|---|---|"]
+        lines += [f"| {u['name']} | {u['unavailable']} |" for u in r["unavailable_causes"]]
+        lines.append("")
     lines += ["## RMS error per channel (SI)", "",
               "RMS of measured - model on the distance grid; 'model part' removes the logger's "
               "white noise (estimated from the measured log alone: second differences, "

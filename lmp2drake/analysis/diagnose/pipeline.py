@@ -2,6 +2,10 @@
 
 Algorithm (docs/diagnosis.md); each stage has its own module:
 
+0. **Inputs** (:mod:`.inputs`), before any simulation: a log under 200 m, driven the
+   opposite way round the track or of another length (GPS map-matching, else ay against the
+   track's curvature) is refused with one line; causes whose channels the log lacks are
+   listed as unavailable (``{"name", "unavailable": "needs channel X"}``) and not tried.
 1. **Discrepancies** (:mod:`.residuals`). The baseline car is simulated for the measured
    duration and passed through the logger model (:mod:`lmp2drake.analysis.logger_model`, no
    noise), so both logs are "logged" the same way; they are aligned by odometer distance. Each
@@ -49,6 +53,7 @@ import pandas as pd
 
 from lmp2drake.analysis.correlate import check_measured
 from lmp2drake.analysis.diagnose.capability import driver_section
+from lmp2drake.analysis.diagnose.inputs import check_inputs
 from lmp2drake.analysis.diagnose.outputs import error_summary, write_outputs
 from lmp2drake.analysis.diagnose.ranking import (
     forward_select,
@@ -57,7 +62,6 @@ from lmp2drake.analysis.diagnose.ranking import (
     verdict,
 )
 from lmp2drake.analysis.diagnose.residuals import discrepancies, objective, simulate_baseline
-from lmp2drake.analysis.effects import CATALOGUE, effect_available, key_exists
 
 MODE_NOTE = ("our driver on the QSS profile of each candidate car, full simulation "
              "for every car cause (screening and fit); sensor causes on re-exports "
@@ -71,12 +75,12 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
     extended parameter file into ``out_dir`` when given. Returns the diagnosis dict."""
     say = progress or (lambda msg: None)
     notes = check_measured(measured, track)
+    track_notes, unavailable = check_inputs(measured, track)    # before any simulation
+    notes += track_notes
     ov = dict(overrides or {})
     base = simulate_baseline(measured, car, track, ov, say)
     sse0, n_eff = objective(base.al)
     disc = discrepancies(base.al, measured)
-    unavailable = [{"name": e.name, "missing_keys": [k for k in e.keys if not key_exists(k)]}
-                   for e in CATALOGUE if not effect_available(e)]
     result = {"verdict": "no_significant_discrepancy", "discrepancies": disc, "causes": [],
               "screening": [], "unavailable_causes": unavailable, "notes": notes,
               "baseline_sse": sse0, "n_effective": n_eff, "mode": "qss", "mode_note": MODE_NOTE}

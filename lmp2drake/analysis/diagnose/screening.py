@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lmp2drake.analysis.diagnose.fitting import export_columns, lstsq_step, sensor_search
+from lmp2drake.analysis.diagnose.inputs import cause_available
 from lmp2drake.analysis.diagnose.residuals import Baseline, residual
 from lmp2drake.analysis.diagnose.surface import (
     Point,
@@ -24,7 +25,7 @@ from lmp2drake.analysis.diagnose.surface import (
     u_of,
     u_scale,
 )
-from lmp2drake.analysis.effects import CATALOGUE, Effect, effect_available
+from lmp2drake.analysis.effects import CATALOGUE, Effect
 from lmp2drake.core.errors import InputError
 
 
@@ -75,7 +76,9 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
     sse0 = float(np.sum(residual(base, held.al) ** 2))
     out = []
     for e in CATALOGUE:
-        if not effect_available(e) or e.name in held.names:
+        # a cause without its model keys or the logged channels it needs is not tried
+        # (listed as unavailable, :func:`.inputs.unavailable_causes`)
+        if not cause_available(e, base.measured) or e.name in held.names:
             continue
         theta0 = {p.key: p.nominal for p in e.fitted}
         pts = None
