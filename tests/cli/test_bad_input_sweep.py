@@ -13,7 +13,10 @@ The cases are generated per option type:
 - whole number: text, 1.5, -1 / 0 as above, a 31-digit number;
 - choice: an unknown word; ``--set``: unknown key, a section, NaN, 1e308, no ``=``;
 - names (car, track, tyre, study): an unknown name; specs (``--road``, ``--gate``, ``--lap``,
-  ``--map``): malformed.
+  ``--map``): malformed;
+- a measured log that reads well but is no lap of the track (``diagnose``, issue 14): driven the
+  other way (GPS, or ay without it; a simulated lap played backwards), a lap or a log of another
+  circuit, 180 m of pit lane, a real log from another circuit.
 
 Every case runs in-process through :func:`lmp2drake.cli.main`. Each command's base line is
 valid (it exits 0), except ``study compare``'s: the committed stores carry no baseline logs,
@@ -31,12 +34,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from lmp2drake.cli import main
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests" / "analysis"))
+from kinematic_lap import kinematic_lap  # noqa: E402
 from synthetic_session import session, write_aim_session  # noqa: E402
 
 STUDY = ("name: b\ncar: lmp2-2sds\nduration_s: 0.2\nruns: 2\nfactors:\n"
@@ -76,12 +81,60 @@ def _files(d: Path) -> dict:
     write_aim_session(df, d / "session.csv", cross)
     text = (d / "session.csv").read_text().splitlines()
     (d / "truncated.csv").write_text("\n".join(text[:30]) + "\n" + text[30][:9])
+    _lap_files(d)
     assert main(["simulate", "--duration-s", "0.3", "--no-recording", "--no-plots",
                  "--track", "zwartkops", "--out", str(d / "sim")]) == 0
     assert main(["road", "make", "--iri", "2", "--length-m", "200", "--seed", "1",
                  "--out", str(d / "profile.csv")]) == 0
     assert main(["tyre", "simulate-tester", "--out", str(d / "tester.csv")]) == 0
     return f
+
+
+def _lap_files(d: Path) -> None:
+    """Measured logs that read well but are no lap of the track (issue 14, bad input): kinematic
+    laps (tests/analysis/kinematic_lap.py) and the committed simulated lap played backwards."""
+    import pandas as pd
+
+    from lmp2drake.analysis.logs.motec import read_motec_csv, write_motec_csv
+    from lmp2drake.track.files import load_track
+
+    zw, ky = load_track("zwartkops"), load_track("kyalami")
+    write_motec_csv(kinematic_lap(zw, reverse=True), d / "reversed.csv")
+    write_motec_csv(kinematic_lap(zw, reverse=True, gps=False), d / "reversed_nogps.csv")
+    laps = kinematic_lap(ky, laps=3.0, gps=False)          # beacon markers at each crossing
+    marks = np.interp(ky.length * np.arange(1, 3), laps["distance_m"], laps["time_s"])
+    write_motec_csv(laps, d / "kyalami.csv",
+                    metadata={"Beacon Markers": ",".join(f"{x:.3f}" for x in marks)})
+    t = np.linspace(0.0, 12.0, 241)                         # 12 s in the pit lane at 15 m/s
+    write_motec_csv(pd.DataFrame({"time_s": t, "distance_m": 15.0 * t, "speed_mps": 15.0 + 0 * t,
+                                  "ay_mps2": 0 * t}), d / "pitlane.csv")
+    sim = read_motec_csv(REPO / "tests" / "data" / "simulated" / "zwartkops-2sds-lap-5hz.csv")
+    sim = sim[sim["distance_m"] <= zw.length].iloc[::-1].reset_index(drop=True)
+    sim["time_s"] = sim["time_s"].iloc[0] - sim["time_s"]
+    sim["distance_m"] = sim["distance_m"].iloc[0] - sim["distance_m"]
+    for c in ("ax_mps2", "ay_mps2", "steering_wheel_angle_rad"):
+        sim[c] = -sim[c]
+    write_motec_csv(sim, d / "simulated_backwards.csv", metadata={"Origin": sim.attrs["metadata"]["Origin"]})
+
+
+def _lap_content(d: Path) -> list[tuple[str, str, list[str], str]]:
+    """(label, log, extra words, expected text) of the logs that are no lap of the track."""
+    r = REPO / "tests" / "data" / "real"
+    return [("reversed lap", str(d / "reversed.csv"), [],
+             "reversed.csv: GPS: driven in the opposite direction to track 'zwartkops' "
+             "(heading correlation -1.00"),
+            ("reversed lap without GPS", str(d / "reversed_nogps.csv"), [],
+             "reversed_nogps.csv: ay_mps2: driven in the opposite direction to track 'zwartkops'"),
+            ("simulated lap backwards", str(d / "simulated_backwards.csv"), [],
+             "simulated_backwards.csv: GPS: driven in the opposite direction"),
+            ("lap of another circuit", str(d / "kyalami.csv"), ["--lap", "1"],
+             "kyalami.csv: lap distance 445"),          # 4455 m less the samples' spacing
+            ("log of another circuit", str(d / "kyalami.csv"), [],
+             "kyalami.csv: ay_mps2: expected the corners of track 'zwartkops'"),
+            ("180 m", str(d / "pitlane.csv"), [],
+             "pitlane.csv: distance_m: expected at least 200 m of track to diagnose, found 180 m"),
+            ("real log of another circuit", str(r / "vbo-parser-rdam-fp1-run01-excerpt.vbo"), [],
+             "another circuit")]
 
 
 def _read_path(d: Path, ext: str, what: str = "file") -> list[tuple[str, str, str]]:
@@ -162,7 +215,7 @@ def _commands(d: Path) -> dict:
                      num={"--duration-s": POSITIVE}),
         "diagnose": dict(base=["diagnose", meas, "--out", str(o)], out_dir="--out", car="--car",
                          track="--track", read={"{0}": "csv"}, set=CAR_SET, map="--map",
-                         gate="--gate", lap="--lap"),
+                         gate="--gate", lap="--lap", content=_lap_content(d)),
         "lap qss": dict(base=["lap", "qss"], car="--car", track="--track", set=CAR_SET,
                         choice=["--limits"]),
         "log info": dict(base=["log", "info", meas], read={"{0}": "csv"}, map="--map",
@@ -254,6 +307,9 @@ def sweep_cases(d: Path) -> dict[str, tuple[list[str], str]]:
         for opt, ext in spec.get("read", {}).items():
             for label, value, expect in _read_path(d, ext):
                 add(label, opt, value, expect)
+        for label, value, extra, expect in spec.get("content", []):
+            cases[f"{cmd} {{0}} {label}"] = (_put(base, len(cmd.split()), "{0}", value) + extra,
+                                             expect)
         for opt, name in spec.get("out_file", {}).items():
             for label, value, expect in _write_file(d, name):
                 add(label, opt, value, expect)

@@ -38,6 +38,11 @@ LAP_LENGTH_TOL = 0.15
 # A: a mean heading cosine below -0.5 (the course within 60 deg of the track's opposite
 # direction on average) is a lap driven the other way.
 HEADING_REVERSED = -0.5
+# A: ... and above +0.5 one driven the track's way; in between the fixes do not follow it.
+HEADING_FOLLOWS = 0.5
+# A: at least half of the fixes' path (by length, so the slow pit lane counts little) lies
+# within MATCH_OFFSET_M of the centreline on a log of this track.
+MIN_ON_TRACK = 0.5
 # A: fixes further than this from the centreline do not count for the direction (pit lane).
 MATCH_OFFSET_M = 30.0
 # A: the curvature match (no GPS): smoothing length of ay and v^2 kappa, grid step, the
@@ -149,9 +154,10 @@ def check_length(measured: pd.DataFrame, track) -> None:
                          f"(track {track.name!r}: another circuit, or --lap picked a partial lap)")
 
 
-def heading_correlation(measured: pd.DataFrame, track) -> tuple[float, float, float] | None:
-    """(mean heading cosine, map-matched distance (m), odometer over the same fixes (m)) of the
-    log's GPS fixes on ``track``; None without usable fixes on the track.
+def heading_correlation(measured: pd.DataFrame, track) -> tuple[float, float, float, float] | None:
+    """(mean heading cosine, map-matched distance (m), odometer over the same fixes (m), share
+    of the fixes' path within :data:`MATCH_OFFSET_M` of the centreline) of the log's GPS fixes
+    on ``track``; None without a GPS path of :data:`MIN_TRACK_M` / 2.
 
     The cosine is between each step's course and the track's heading at the step's midpoint,
     weighted by the step length: +1 on a lap driven the track's way, -1 the opposite way."""
@@ -166,9 +172,13 @@ def heading_correlation(measured: pd.DataFrame, track) -> tuple[float, float, fl
     s, n = track.project(x, y)
     dx, dy = np.diff(x), np.diff(y)
     step = np.hypot(dx, dy)
-    near = (np.abs(n[1:]) < MATCH_OFFSET_M) & (np.abs(n[:-1]) < MATCH_OFFSET_M) & (step > 0.05)
-    if step[near].sum() < MIN_TRACK_M / 2:
+    moving = step > 0.05
+    near = (np.abs(n[1:]) < MATCH_OFFSET_M) & (np.abs(n[:-1]) < MATCH_OFFSET_M) & moving
+    if step[moving].sum() < MIN_TRACK_M / 2:
         return None
+    share = float(step[near].sum() / step[moving].sum())
+    if share == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
     # the midpoint's s, across the wrap at the line
     ds = np.mod(s[1:] - s[:-1] + track.length / 2, track.length) - track.length / 2
     h = track.interp(track.wrap(s[:-1] + ds / 2)).heading
@@ -177,7 +187,7 @@ def heading_correlation(measured: pd.DataFrame, track) -> tuple[float, float, fl
     corr = float(np.sum(w * cos) / np.sum(w))
     matched = float(np.sum(np.abs(ds) * near))
     odo_steps = np.abs(np.diff(odo))
-    return corr, matched, float(np.sum(odo_steps * near))
+    return corr, matched, float(np.sum(odo_steps * near)), share
 
 
 def _smooth(x: np.ndarray, n: int) -> np.ndarray:
@@ -232,10 +242,17 @@ def check_track(measured: pd.DataFrame, track) -> list[str]:
     src = _src(measured)
     g = heading_correlation(measured, track)
     if g is not None:
-        corr, matched, odo = g
+        corr, matched, odo, share = g
+        if share < MIN_ON_TRACK:
+            raise InputError(f"{src}: GPS: expected the fixes on track {track.name!r}, found "
+                             f"{100 * share:.0f} % of their path within {MATCH_OFFSET_M:.0f} m of its "
+                             f"centreline (expected {100 * MIN_ON_TRACK:.0f} % or more)")
         if corr < HEADING_REVERSED:
             raise InputError(f"{src}: GPS: driven in the opposite direction to track {track.name!r} "
-                             f"(heading correlation {corr:.2f}, expected > {HEADING_REVERSED:g})")
+                             f"(heading correlation {corr:.2f}, expected > {HEADING_FOLLOWS:g})")
+        if corr < HEADING_FOLLOWS:
+            raise InputError(f"{src}: GPS: expected the course of track {track.name!r} (heading "
+                             f"correlation > {HEADING_FOLLOWS:g}), found {corr:.2f}")
         if matched > 0 and abs(odo / matched - 1.0) > LAP_LENGTH_TOL:
             raise InputError(f"{src}: distance_m: {odo:.0f} m logged over {matched:.0f} m of "
                              f"track {track.name!r} map-matched from GPS, expected within "
@@ -246,6 +263,8 @@ def check_track(measured: pd.DataFrame, track) -> list[str]:
     if m is None:
         return [f"{src}: direction not checked (no GPS on the track and no ay channel)"]
     cf, cr, k = m
+    d = measured["distance_m"].to_numpy(float)
+    total = float(d[-1] - d[0])
     if cr > SIGNATURE_MATCH and cr - cf > SIGNATURE_MARGIN:
         raise InputError(f"{src}: ay_mps2: driven in the opposite direction to track "
                          f"{track.name!r} (ay correlation {cr:.2f} with the track read backward, "
@@ -253,8 +272,9 @@ def check_track(measured: pd.DataFrame, track) -> list[str]:
     if cf < SIGNATURE_MATCH:
         raise InputError(f"{src}: ay_mps2: expected the corners of track {track.name!r} "
                          f"(ay against v^2 kappa, correlation > {SIGNATURE_MATCH:g} at an odometer "
-                         f"scale within +- {100 * LAP_LENGTH_TOL:.0f} %), found {max(cf, cr):.2f}: "
-                         f"another circuit, or the log does not start at the line")
+                         f"scale within +- {100 * LAP_LENGTH_TOL:.0f} %), found {max(cf, cr):.2f} "
+                         f"over {total:.0f} m of log: another circuit, or the log does not start "
+                         f"at the line")
     return [f"{src}: direction and length checked on ay against the track's curvature "
             f"(correlation {cf:.2f} at odometer scale {k:.3f}; backward {cr:.2f})"]
 
