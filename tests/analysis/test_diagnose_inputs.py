@@ -83,6 +83,16 @@ def test_a_lap_driven_the_other_way_is_refused_on_ay_without_gps(zw):
     assert float(m.group(1)) > 0.99 and float(m.group(2)) < 0.5
 
 
+def test_an_ay_of_the_other_sign_is_named_as_such(zw):
+    """ay logged positive to the right (a logger's own convention, unmapped) correlates -1
+    with v^2 kappa forward: the line names the sign, not a reversed lap or another circuit."""
+    df = kinematic_lap(zw, gps=False)
+    df["ay_mps2"] = -df["ay_mps2"]
+    msg = _refused(df, zw)
+    assert "ay_mps2: expected ay positive to the left (docs/CONVENTIONS.md), found it " \
+           "correlating -1.00 with the track's v^2 kappa" in msg, msg
+
+
 @pytest.fixture(scope="module")
 def simulated(zw):
     df = read_motec_csv(SIMULATED)

@@ -203,8 +203,9 @@ def _corr(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sum(a * b) / den) if den > 0 else 0.0
 
 
-def curvature_match(measured: pd.DataFrame, track) -> tuple[float, float, float] | None:
-    """(forward correlation, reverse correlation, odometer scale of the better one) of the
+def curvature_match(measured: pd.DataFrame, track) -> tuple[float, float, float, float] | None:
+    """(forward correlation, reverse correlation, odometer scale of the better one, forward
+    correlation of -ay: an ay logged positive to the right) of the
     logged ay against the ay the track's centreline implies at the logged speed, ``v^2 kappa``,
     read forward from the line (s = k d) and backward (s = L - k d, where the car's left is the
     track's right: ``-v^2 kappa``), each at the best odometer scale k in 1 +- :data:`LAP_LENGTH_TOL`.
@@ -223,7 +224,7 @@ def curvature_match(measured: pd.DataFrame, track) -> tuple[float, float, float]
     n = max(int(round(SIGNATURE_SMOOTH_M / SIGNATURE_STEP_M)), 1)
     ay_g = _smooth(np.interp(grid, du, ay[ok][idx]), n)
     v2 = np.interp(grid, du, v[ok][idx]) ** 2
-    best = {"f": (-np.inf, 1.0), "r": (-np.inf, 1.0)}
+    best = {"f": (-np.inf, 1.0), "r": (-np.inf, 1.0), "flipped": (-np.inf, 1.0)}
     for k in np.linspace(1.0 - LAP_LENGTH_TOL, 1.0 + LAP_LENGTH_TOL, SIGNATURE_SCALES):
         for way, s in (("f", k * grid), ("r", track.length - k * grid)):
             kappa = track.interp(track.wrap(s)).curvature
@@ -231,8 +232,10 @@ def curvature_match(measured: pd.DataFrame, track) -> tuple[float, float, float]
             c = _corr(ay_g, pred)
             if c > best[way][0]:
                 best[way] = (c, float(k))
+            if way == "f" and -c > best["flipped"][0]:
+                best["flipped"] = (-c, float(k))
     (cf, kf), (cr, kr) = best["f"], best["r"]
-    return cf, cr, (kf if cf >= cr else kr)
+    return cf, cr, (kf if cf >= cr else kr), best["flipped"][0]
 
 
 def check_track(measured: pd.DataFrame, track) -> list[str]:
@@ -262,13 +265,17 @@ def check_track(measured: pd.DataFrame, track) -> list[str]:
     m = curvature_match(measured, track)
     if m is None:
         return [f"{src}: direction not checked (no GPS on the track and no ay channel)"]
-    cf, cr, k = m
+    cf, cr, k, flipped = m
     d = measured["distance_m"].to_numpy(float)
     total = float(d[-1] - d[0])
     if cr > SIGNATURE_MATCH and cr - cf > SIGNATURE_MARGIN:
         raise InputError(f"{src}: ay_mps2: driven in the opposite direction to track "
                          f"{track.name!r} (ay correlation {cr:.2f} with the track read backward, "
                          f"{cf:.2f} forward)")
+    if flipped > SIGNATURE_MATCH and flipped - max(cf, cr) > SIGNATURE_MARGIN:
+        raise InputError(f"{src}: ay_mps2: expected ay positive to the left (docs/CONVENTIONS.md), "
+                         f"found it correlating {-flipped:.2f} with the track's v^2 kappa: its sign "
+                         f"is flipped (map it with --map)")
     if cf < SIGNATURE_MATCH:
         raise InputError(f"{src}: ay_mps2: expected the corners of track {track.name!r} "
                          f"(ay against v^2 kappa, correlation > {SIGNATURE_MATCH:g} at an odometer "
