@@ -79,8 +79,9 @@ def check_measured(df: pd.DataFrame, track=None) -> list[str]:
     for c in ("ax_mps2", "ay_mps2", "steering_wheel_angle_rad", "engine_rpm", "throttle", "brake"):
         if c not in df:
             needs = [e.name for e in CATALOGUE if c in e.channels]
-            notes.append(f"{src}: channel {c} missing: causes that need it ({', '.join(needs) or 'none'}) "
-                         f"are judged on the other channels")
+            notes.append(f"{src}: channel {c} missing: causes that use it ({', '.join(needs) or 'none'}) "
+                         f"are judged on the other channels, or not tried where it is the one they "
+                         f"need (the diagnosis's unavailable causes)")
     if track is not None and "gps_lat_deg" in df:
         s, n = gps_on_track(df, track)
         if s is not None:
