@@ -81,3 +81,32 @@ def test_residual_structure_finds_what_was_put_in():
     assert 0.5 > 0.5 * TOLERANCE["speed_mps"]
     sp = residual_structure(_frame(tr, NOISE, {"speed_mps": lambda s: 0.03 * 10 * np.sin(s / 200)}), tr, NOISE)
     assert any(f["kind"] == "speed" for f in sp["flags"]), sp["flags"]
+
+
+def _pt(u, r):
+    from lmp2drake.analysis.diagnose.surface import Point
+
+    r = np.asarray(r, float)
+    return Point(np.array([u]), r, float(r @ r), None, None)
+
+
+def test_screening_start_follows_the_residual_vectors_not_the_sse_surface():
+    """Rear grip (range 0.8-1.2, scaled by 0.4), probes at 0.9 / 1.0 / 1.1, the measured car
+    at 0.95. A speed-like sample r_A = 10 (u - 0.95) is linear; a steering-like sample is
+    not monotone (-3, 2, 1 at the three probes, as the rear-grip lap's steering SSE was:
+    docs/diagnosis.md). SSE 9.25 / 4.25 / 3.25: the parabola through them has its minimum
+    at t = 3 / (2 * 2) = 0.75 probe steps, u = 1.075, the wrong side. The residual vectors:
+    secants dR/du_scaled (-1, -5) / -0.25 and (1, -1) / 0.25, least squares J = (4, 8);
+    Gauss-Newton du = -(J . r0) / (J . J) = -18 / 80 = -0.225 scaled, u = 1 - 0.09 = 0.91:
+    the right side. A residual linear in u is solved exactly: the step lands on its zero."""
+    from lmp2drake.analysis.diagnose.surface import gn_start, quad_min, u_scale
+    from lmp2drake.analysis.effects import get_effect
+
+    e = get_effect("tyre_balance")
+    sc = u_scale(e)
+    pts = [_pt(1.0, [0.5, 2.0]), _pt(1.1, [1.5, 1.0]), _pt(0.9, [-0.5, -3.0])]
+    u_quad, _ = quad_min(e, pts, sc, np.array([1.0]), 0.5)
+    assert u_quad[0] == pytest.approx(1.075, abs=1e-9)
+    assert gn_start(e, pts, sc, 0.5)[0] == pytest.approx(0.91, abs=1e-12)
+    lin = [_pt(u, [10.0 * (u - 0.95), -4.0 * (u - 0.95)]) for u in (1.0, 1.1, 0.9)]
+    assert gn_start(e, lin, sc, 0.5)[0] == pytest.approx(0.95, abs=1e-12)

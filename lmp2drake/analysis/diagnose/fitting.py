@@ -133,13 +133,16 @@ def sensor_search(base: Baseline, effect: Effect, sim_log, fixed_sensor=None) ->
 
 def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
                car_fixed: Mapping[str, float] | None = None, points=None,
-               sensor_fixed: Mapping[str, float] | None = None) -> dict:
+               sensor_fixed: Mapping[str, float] | None = None, starts=()) -> dict:
     """Fit ``effect`` with the simulation in the loop (sensor causes on re-exports), on top of
     the held causes (``car_fixed`` car overrides, ``sensor_fixed`` logger overrides).
 
     Car causes: Gauss-Newton on the full simulation (our driver on the QSS profile of the
-    candidate car) from the screening points (``points``, simulated about the same held
-    causes), :data:`FIT_ITERATIONS` Jacobians at most. The uncertainty here is the cheap one
+    candidate car) from the best of the screening points (``points``, simulated about the
+    same held causes), the screening estimate ``theta0`` and the other ``starts`` (thetas:
+    the screening's Gauss-Newton step on the residual vectors), each start simulated once
+    unless it lies within :data:`FIT_STEP` of a point already simulated;
+    :data:`FIT_ITERATIONS` Jacobians at most. The uncertainty here is the cheap one
     (the fit's last Jacobian); the winners get theirs from :mod:`.identifiability`."""
     car_fixed = dict(car_fixed or {})
     sensor_fixed = dict(sensor_fixed or {})
@@ -167,6 +170,13 @@ def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
             # the screening estimate itself
             u = u_of(effect, theta)
             if not any(np.allclose(u, p.u) for p in points):
+                points.append(car_point(base, effect, u, car_fixed, sensor_fixed))
+        sc = u_scale(effect)
+        for th in starts:
+            if th is None:
+                continue
+            u = u_of(effect, th)
+            if all(float(np.linalg.norm((u - p.u) / sc)) > FIT_STEP for p in points):
                 points.append(car_point(base, effect, u, car_fixed, sensor_fixed))
         pbest, Jd, points = fit_car(base, effect, points, car_fixed, FIT_ITERATIONS, sensor_fixed)
         history = [(theta_of(effect, p.u), p.sse) for p in points]

@@ -76,7 +76,8 @@ def fit_candidates(base: Baseline, screened: list[dict], sse0: float, n_eff: int
         say(f"fitting {e.name}" + (f" on top of {', '.join(held.names)}" if held and held.names else ""))
         f = fit_effect(base, e, c["theta"], points=c.get("points"),
                        car_fixed=held.car if held else None,
-                       sensor_fixed=held.sensor if held else None)
+                       sensor_fixed=held.sensor if held else None,
+                       starts=(c.get("start_gn"),))
         fits.append(_scored(f, e, sse0, n_eff))
     fits.sort(key=lambda f: f["sse"])
     return fits

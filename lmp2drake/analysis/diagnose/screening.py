@@ -23,16 +23,18 @@ from lmp2drake.analysis.diagnose.surface import (
     quad_min,
     theta_of,
     u_of,
+    gn_start,
     u_scale,
 )
 from lmp2drake.analysis.effects import CATALOGUE, Effect
 from lmp2drake.core.errors import InputError
 
 
-def _screen_car(base: Baseline, effect: Effect, held: "Held") -> tuple[dict, float, list[Point]]:
+def _screen_car(base: Baseline, effect: Effect, held: "Held") -> tuple[dict, float, list[Point], dict]:
     """Probes on both sides of nominal (full simulations on top of the held causes), a
     quadratic SSE surface through them and its minimum in the range: first magnitude and
-    predicted SSE drop."""
+    predicted SSE drop; and a second start for the fit, the Gauss-Newton step on the probes'
+    residual vectors (:func:`.surface.gn_start`)."""
     theta0 = {p.key: p.nominal for p in effect.fitted}
     u0 = u_of(effect, theta0)
     scale = u_scale(effect)
@@ -48,7 +50,8 @@ def _screen_car(base: Baseline, effect: Effect, held: "Held") -> tuple[dict, flo
     # than the other; the drop seen at a probe is a sure lower bound, so the prediction is
     # capped at twice it.
     seen = p0.sse - bestp.sse
-    return theta_of(effect, u1), min(p0.sse - max(f1, 0.0), 2.0 * max(seen, 0.0)), pts
+    start = theta_of(effect, gn_start(effect, pts, scale, 0.5))
+    return theta_of(effect, u1), min(p0.sse - max(f1, 0.0), 2.0 * max(seen, 0.0)), pts, start
 
 
 @dataclass
@@ -81,11 +84,11 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
         if not cause_available(e, base.measured) or e.name in held.names:
             continue
         theta0 = {p.key: p.nominal for p in e.fitted}
-        pts = None
+        pts, start = None, None
         try:
             if e.target == "car":
                 say(f"screening {e.name}")
-                theta, pred, pts = _screen_car(base, e, held)
+                theta, pred, pts, start = _screen_car(base, e, held)
             elif len(e.fitted) == 1:
                 theta, sse1 = sensor_search(base, e, held.sim_log, held.sensor)
                 pred = sse0 - sse1
@@ -96,6 +99,7 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
             out.append({"name": e.name, "predicted_sse_drop": 0.0, "theta": theta0,
                         "error": str(exc)})
             continue
-        out.append({"name": e.name, "predicted_sse_drop": pred, "theta": theta, "points": pts})
+        out.append({"name": e.name, "predicted_sse_drop": pred, "theta": theta, "points": pts,
+                    "start_gn": start})
     out.sort(key=lambda c: -c["predicted_sse_drop"])
     return out

@@ -179,6 +179,24 @@ def quad_min(effect, pts, scale, centre, radius):
     return best, fbest
 
 
+def gn_start(effect: Effect, pts: list[Point], scale: np.ndarray, radius: float) -> np.ndarray:
+    """u of a Gauss-Newton step on the residual VECTORS of the probes (a Jacobian by least
+    squares through ``pts[0]``, the centre, and the others), from the centre within
+    ``radius`` (scaled units). The SSE surface of :func:`quad_min` can put its minimum on the
+    wrong side of nominal when one channel's SSE is not monotone in the parameter (the
+    steering with the rear grip: docs/diagnosis.md); the residual vector keeps the sign of
+    each sample's change, so this step points at the side the measured lap lies on."""
+    p0 = pts[0]
+    others = pts[1:]
+    if not others:
+        return p0.u
+    dU = np.array([(p.u - p0.u) / scale for p in others])
+    dR = np.array([p.r - p0.r for p in others])
+    Jt, *_ = np.linalg.lstsq(dU, dR, rcond=None)
+    du, _ = gn_step(Jt.T, p0.r, radius)
+    return u_clip(effect, p0.u + du * scale)
+
+
 def probe_points(base: Baseline, effect: Effect, u0, car_fixed, p0=None,
                  sensor_fixed=None) -> list[Point]:
     """The point ``u0`` and the probes about it (2-parameter causes: one more towards the
