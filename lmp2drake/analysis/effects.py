@@ -142,6 +142,22 @@ CATALOGUE: tuple[Effect, ...] = (
 )
 
 
+#: The driver as a nuisance (issue 14 item 3): the driver's limit fractions (Table 4.1's
+#: 90/85/97/97 % as nominal) and preview time (DriverParams, 0.45 s), ``driver.*`` keys that
+#: ``correlate.model_lap`` routes to the scenario's driver. Not a catalogue cause: the
+#: diagnosis fits it only where the car's responses a driver cannot fake match the model's
+#: and the driver's choices do not (``diagnose.capability.driver_gate``). Ranges: A
+#: (docs/assumptions.d/diagnosis.md), wide enough for the hidden cases' other drivers.
+DRIVER_NUISANCE = Effect(
+    "driver", (Param("driver.drive", "-", 0.70, 1.0, 0.90),
+               Param("driver.brake", "-", 0.65, 1.0, 0.85),
+               Param("driver.corner_left", "-", 0.85, 1.0, 0.97),
+               Param("driver.corner_right", "-", 0.85, 1.0, 0.97),
+               Param("driver.preview_time_s", "s", 0.30, 0.70, 0.45)), "driver",
+    "the driver's choices: lower (or higher) speeds at the same car responses - apex speeds, "
+    "brake points and exits change, the steering for an ay and the ax for a pedal do not",
+    _V + ("ax_mps2", "ay_mps2"))
+
 # The logged channels that would tell apart parameter sets a cause cannot separate on the
 # objective channels (speed, ax, ay, steering), reported with ``identifiable: false``.
 SEPARATING_CHANNELS: dict[str, tuple[str, ...]] = {

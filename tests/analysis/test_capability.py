@@ -152,3 +152,38 @@ def test_driver_section_lists_missing_channels_instead_of_failing():
     out = cap.driver_section(base, log.drop(columns=["ax_mps2", "ay_mps2"]), {"verdict": "explained"})
     assert out == {"driver": {"available": False, "missing_channels": ["ax_mps2", "ay_mps2"],
                               "note": "the driver-aware comparison needs these channels"}}
+
+
+def test_the_driver_nuisance_is_gated_on_the_car_responses():
+    """The gate of the driver's fractions: the same car to 90 % of the baseline's peak ay
+    (steering on the same understeer law) is a suspected driver change; the same peak with
+    50 % more understeer steering is a car change (steering_left differs), never the
+    driver's; the baseline against itself is neither (the choices do not differ)."""
+    s = np.arange(0.0, 3000.0, 1.0)
+    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0), length=3000.0)
+    kw = {"wheelbase_m": L, "steering_ratio": RATIO}
+    fb = cap.capability_features(_sweep(15.0, K), tr, **kw)
+    cautious = cap.driver_suspected(cap.capability_features(_sweep(13.5, K), tr, **kw), fb)
+    assert cautious["suspected"] and cautious["responses_changed"] == [], cautious
+    assert cautious["capability_used_vs_model"] == pytest.approx(0.9, abs=0.01)
+    car = cap.driver_suspected(cap.capability_features(_sweep(13.5, 1.5 * K), tr, **kw), fb)
+    assert not car["suspected"] and "steering_left" in car["responses_changed"], car
+    same = cap.driver_suspected(fb, fb)
+    assert not same["suspected"] and same["capability_used_vs_model"] == pytest.approx(1.0)
+
+
+def test_a_fitted_driver_with_no_car_cause_standing_is_the_driver_verdict():
+    """The driver nuisance fitted and no car cause named: ``driver``. A car cause beside it
+    that the responses cannot refute (its own lap changes no response) keeps the car's
+    verdict: the comparison never clears a cause it cannot see."""
+    s = np.arange(0.0, 3000.0, 1.0)
+    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0), length=3000.0)
+    kw = {"wheelbase_m": L, "steering_ratio": RATIO}
+    fb = cap.capability_features(_sweep(15.0, K), tr, **kw)
+    fs = cap.capability_features(_sweep(13.5, K), tr, **kw)
+    drv = {"name": "driver", "target": "driver", "values": {"driver.corner_left": 0.873}}
+    v = cap.driver_verdict(fs, fb, [drv])
+    assert v["driver_explains"] and v["driver_fitted"] == {"driver.corner_left": 0.873}, v
+    unseen = {"name": "tyre_asymmetry", "target": "car", "features": fs}
+    v = cap.driver_verdict(fs, fb, [drv, unseen], reference_features=fs)
+    assert not v["driver_explains"] and v["car_causes_standing"] == ["tyre_asymmetry"], v

@@ -448,18 +448,23 @@ def compare_capability(measured: dict, baseline: dict) -> dict:
             "mean_brake_point_shift_m": float(np.mean(bps)) if bps else None}
 
 
-def _contradicted(c: Mapping, resp_meas: dict, baseline_features: dict, measured_features: dict):
+def _contradicted(c: Mapping, resp_meas: dict, baseline_features: dict, measured_features: dict,
+                  reference_features: dict | None = None):
     """(contradicted, reasons) for a named car cause against the measured car responses.
 
     With the cause's own simulated features (``c["features"]``, the fitted cause in the
     model): contradicted when a response the cause changes (cause model against baseline)
     is unchanged in the measured car (measured against baseline) and the measured car differs
     from the cause model. Without them: when every response the cause must change
-    (:data:`RESPONSES_OF_CAUSE`) is measured and unchanged."""
+    (:data:`RESPONSES_OF_CAUSE`) is measured and unchanged. ``reference_features``: the lap
+    the cause's own lap is compared with to see what it changes (default the baseline; with
+    the driver nuisance fitted, the baseline car with that driver, so that the cause lap,
+    which has the same driver, differs from it by the cause alone)."""
+    ref = reference_features if reference_features is not None else baseline_features
     if c.get("features") is not None:
         reasons = []
         for k in RESPONSES:
-            pred = compare_response(k, c["features"]["_grid"], baseline_features["_grid"],
+            pred = compare_response(k, c["features"]["_grid"], ref["_grid"],
                                     *_lr(measured_features))
             vs = compare_response(k, measured_features["_grid"], c["features"]["_grid"],
                                   *_lr(measured_features))
@@ -480,12 +485,12 @@ def _lr(features: dict) -> tuple[float, float]:
 
 
 def driver_verdict(measured_features: dict, baseline_features: dict,
-                   car_causes: list[Mapping]) -> dict:
+                   car_causes: list[Mapping], reference_features: dict | None = None) -> dict:
     """Whether the lap is explained by the driver's choices rather than the car.
 
     ``car_causes``: the diagnosis's named causes (dicts with ``name``, ``target`` and
     optionally ``features``: :func:`capability_features` of the fitted cause's own simulated
-    lap). The car is taken as unchanged when no car response (steering, braking, drive)
+    lap; ``target`` ``driver``: the fitted driver nuisance, with its ``values``). The car is taken as unchanged when no car response (steering, braking, drive)
     differs from the baseline's; a named car cause is contradicted (:func:`_contradicted`)
     when the responses it changes are unchanged in the measured car. The verdict is
     ``driver`` when the car is unchanged, the driver's choices differ (envelope used or
@@ -495,12 +500,16 @@ def driver_verdict(measured_features: dict, baseline_features: dict,
     cmp = compare_capability(measured_features, baseline_features)
     resp = cmp["responses"]
     car_changed = [k for k, r in resp.items() if r.get("available") and r["differs"]]
-    standing, rejected, sensor = [], [], []
+    standing, rejected, sensor, driver_fit = [], [], [], None
     for c in car_causes:
+        if c.get("target") == "driver":
+            driver_fit = c
+            continue
         if c.get("target") != "car":
             sensor.append(c["name"])
             continue
-        bad, why = _contradicted(c, resp, baseline_features, measured_features)
+        bad, why = _contradicted(c, resp, baseline_features, measured_features,
+                                 reference_features)
         if bad:
             rejected.append({"name": c["name"], "because": why})
         else:
@@ -511,13 +520,16 @@ def driver_verdict(measured_features: dict, baseline_features: dict,
                       or (shift is not None and abs(shift) > BRAKE_POINT_DIFF_M))
     # a logger cause named beside the car causes is the logger's, whoever drove; named alone
     # (no car cause to refute) it keeps the diagnosis's verdict
+    # ... and beside the fitted driver nuisance a logger cause is the logger's as well
     is_driver = (driver_differs and not car_changed and not standing
-                 and (bool(rejected) or not sensor))
+                 and (bool(rejected) or driver_fit is not None or not sensor))
     worst = sorted((r for r in cmp["corners"] if "time_lost_s" in r),
                    key=lambda r: -r["time_lost_s"])[:3]
     out = {"driver_explains": bool(is_driver), "car_responses": resp,
            "car_responses_changed": car_changed, "car_causes_contradicted": rejected,
            "car_causes_standing": standing, "sensor_causes": sensor,
+           "driver_fitted": (dict(driver_fit.get("values", {})) if driver_fit is not None
+                             else None),
            "driver_choices_differ": bool(driver_differs),
            "mean_capability_used_vs_baseline": used, "mean_brake_point_shift_m": shift,
            "understeer_gradient_rad_per_mps2": {
@@ -542,38 +554,91 @@ def driver_section(base, measured: pd.DataFrame, result: dict) -> dict:
     lap, from the diagnosis's cache or one more simulation), and the verdict ``driver`` when
     it holds on a lap with discrepancies (the verdict before it: ``verdict_car_only``)."""
     from lmp2drake.analysis.diagnose.residuals import evaluate, export_model
-    from lmp2drake.driver.preview import DriverParams
-    from lmp2drake.vehicle.geometry import wheelbase_m
-    from lmp2drake.vehicle.params import load_car
 
     missing = [c for c in NEEDED if c not in measured or c not in base.model]
     if missing:
         return {"driver": {"available": False, "missing_channels": missing,
                            "note": "the driver-aware comparison needs these channels"}}
-    car = load_car(base.car)
-    kw = {"wheelbase_m": wheelbase_m(car.front.hardpoints, car.rear.hardpoints),
-          "steering_ratio": DriverParams().steering_ratio}
+    kw = _geometry(base)
     fm = capability_features(measured, base.track, **kw)
     fb = capability_features(base.model, base.track, **kw)
+    winners = [c for c in result.get("causes", []) if c.get("evidence", {}).get("winner")]
+    driver_ov = {k: p["value"] for c in winners if c["target"] == "driver"
+                 for k, p in c["parameters"].items()}
+    ref = None
+    if driver_ov:       # the baseline car with the fitted driver: what a cause lap adds to
+        _, _, log = evaluate(base, driver_ov, {})
+        ref = capability_features(export_model(base, log, {}), base.track, **kw)
     named = []
-    for c in result.get("causes", []):
-        if not c.get("evidence", {}).get("winner"):
-            continue
+    for c in winners:
         entry = {"name": c["name"], "target": c["target"]}
-        if c["target"] == "car":
-            ov = {k: p["value"] for k, p in c["parameters"].items()}
+        if c["target"] == "driver":
+            entry["values"] = dict(driver_ov)
+        elif c["target"] == "car":
+            ov = dict(driver_ov)
+            ov.update({k: p["value"] for k, p in c["parameters"].items()})
             try:
                 _, _, log = evaluate(base, ov, {})
                 entry["features"] = capability_features(export_model(base, log, {}), base.track, **kw)
             except Exception:       # a cause whose lap fails: judged by the response map
                 entry["features"] = None
         named.append(entry)
-    v = driver_verdict(fm, fb, named)
+    v = driver_verdict(fm, fb, named, ref)
     out = {"driver": v}
     if v["driver_explains"] and result.get("verdict") not in (None, "no_significant_discrepancy"):
         out["verdict_car_only"] = result["verdict"]
         out["verdict"] = "driver"
     return out
+
+
+def _geometry(base) -> dict:
+    """The wheelbase (m, the hardpoints') and our driver's steering ratio of the diagnosed car."""
+    from lmp2drake.driver.preview import DriverParams
+    from lmp2drake.vehicle.geometry import wheelbase_m
+    from lmp2drake.vehicle.params import load_car
+
+    car = load_car(base.car)
+    return {"wheelbase_m": wheelbase_m(car.front.hardpoints, car.rear.hardpoints),
+            "steering_ratio": DriverParams().steering_ratio}
+
+
+def driver_gate(base, measured: pd.DataFrame):
+    """The gate of the driver nuisance (issue 14 item 3): a function of the forward
+    selection's held model (``held``: its simulated log and logger overrides) that says
+    ``suspected`` when the measured car's responses (:data:`RESPONSES`: steering for an ay,
+    ax for a brake pressure, ax for a throttle) match the held model's - none differs, at
+    least one available - while the driver's choices do not (the envelope used by more than
+    :data:`USAGE_DIFF`, or brake points by more than :data:`BRAKE_POINT_DIFF_M` on
+    average). A car cause changes a response; a driver changes only the choices, so only
+    then may the driver's fractions take part of the lap. No simulation: the held model's
+    lap is the forward selection's own."""
+    from lmp2drake.analysis.diagnose.residuals import export_model
+
+    if any(c not in measured or c not in base.model for c in NEEDED):
+        return lambda held: {"suspected": False, "reason": "channels missing"}
+    kw = _geometry(base)
+    fm = capability_features(measured, base.track, **kw)
+
+    def gate(held) -> dict:
+        fh = capability_features(export_model(base, held.sim_log, held.sensor), base.track, **kw)
+        return driver_suspected(fm, fh)
+    return gate
+
+
+def driver_suspected(measured_features: dict, model_features: dict) -> dict:
+    """The gate's decision (:func:`driver_gate`) on two logs' features: ``suspected`` when no
+    car response differs (at least one available) and the driver's choices do."""
+    cmp = compare_capability(measured_features, model_features)
+    resp = cmp["responses"]
+    avail = [k for k, r in resp.items() if r.get("available")]
+    changed = [k for k in avail if resp[k]["differs"]]
+    used, shift = cmp["mean_capability_used_vs_baseline"], cmp["mean_brake_point_shift_m"]
+    differs = ((used is not None and abs(1.0 - used) > USAGE_DIFF)
+               or (shift is not None and abs(shift) > BRAKE_POINT_DIFF_M))
+    return {"suspected": bool(avail and not changed and differs),
+            "responses_available": avail, "responses_changed": changed,
+            "z": {k: float(resp[k]["z"]) for k in avail},
+            "capability_used_vs_model": used, "brake_point_shift_m": shift}
 
 
 #: channels the comparison needs at all (steering, throttle, brake and gear add responses)

@@ -236,7 +236,11 @@ def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
             sig = {p.key: float(sd[i] * scale[sl][i]) for i, p in enumerate(e.fitted)}
         for i, p in enumerate(e.fitted):
             entry["parameters"][p.key] = {"value": w["theta"][p.key], "sigma": sig[p.key]}
-        if len(e.fitted) == 1:
+        if e.target == "driver":
+            # a nuisance: its covariance is reported, its trade-offs with the fractions
+            # are not searched (5 parameters; the car causes are what the report is for)
+            entry["nuisance"] = True
+        elif len(e.fitted) == 1:
             prof = _profile_1d(base, jm, best, sl.start, float(sd[0]), n_eff, k)
             if not prof["sigma_profile"] < 3.0 * float(sd[0]) * scale[sl][0]:
                 # at +-1 sigma the simulation's roughness can hide the curvature (drag in

@@ -49,16 +49,17 @@ def error_summary(base: Baseline, winners: list[dict], al_after: pd.DataFrame,
                           for c in result["rms_after"]}
     result["gain_pct_raw"] = {c: _gain(result["rms_before"][c], result["rms_after"][c])
                               for c in result["rms_after"]}
-    sensor_w = {}
-    car_w = {}
+    sensor_w, car_w, driver_w = {}, {}, {}
     for w in winners:
-        (sensor_w if w["effect"].target == "sensor" else car_w).update(w["theta"])
+        {"sensor": sensor_w, "driver": driver_w}.get(w["effect"].target, car_w).update(w["theta"])
     h_before = headline(measured, base.model)
     h_after = headline(measured, export_model(base, sim_after, sensor_w))
     result["distance_error_before_m"] = h_before["distance_error_m"]
     result["distance_error_after_m"] = h_after["distance_error_m"]
     result["winners"] = [w["name"] for w in winners]
     result["extended_overrides"] = {"car": car_w, "sensor": sensor_w}
+    if driver_w:        # the driver nuisance: not the car's, kept out of extended_car.yaml
+        result["driver_nuisance"] = driver_w
     result["simulations"] = len(base.evaluations)
     result["simulation_wall_s"] = float(sum(e["wall_s"] for e in base.evaluations))
     return result

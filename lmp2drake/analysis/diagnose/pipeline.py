@@ -52,7 +52,7 @@ from typing import Mapping
 import pandas as pd
 
 from lmp2drake.analysis.correlate import check_measured
-from lmp2drake.analysis.diagnose.capability import driver_section
+from lmp2drake.analysis.diagnose.capability import driver_gate, driver_section
 from lmp2drake.analysis.diagnose.inputs import check_inputs
 from lmp2drake.analysis.diagnose.outputs import error_summary, write_outputs
 from lmp2drake.analysis.diagnose.ranking import (
@@ -86,7 +86,8 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
               "baseline_sse": sse0, "n_effective": n_eff, "mode": "qss", "mode_note": MODE_NOTE}
     winners, al_after, sim_after = [], base.al, base.sim_log
     if disc:
-        winners, fits, screenings = forward_select(base, sse0, n_eff, say)
+        winners, fits, screenings = forward_select(base, sse0, n_eff, say,
+                                                   driver_gate=driver_gate(base, measured))
         result["screening"] = screenings[0]
         result["screening_steps"] = screenings
         joint, al_after, sim_after = joint_refit(base, winners, sse0, n_eff, say)

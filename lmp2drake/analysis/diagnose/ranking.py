@@ -31,11 +31,13 @@ from lmp2drake.analysis.diagnose.residuals import (
     Baseline,
     discrepancies,
     discrepancy_sse,
+    residual,
     residual_structure,
     where_gained,
 )
 from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen
-from lmp2drake.analysis.effects import CATALOGUE, Effect, effect_available
+from lmp2drake.analysis.diagnose.surface import Point, u_of
+from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, effect_available
 
 
 def f_test(sse0: float, sse1: float, k: int, n_eff: int) -> float:
@@ -83,13 +85,34 @@ def fit_candidates(base: Baseline, screened: list[dict], sse0: float, n_eff: int
     return fits
 
 
-def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None) -> tuple[list, list]:
-    """(winners, every fit tried) by forward selection with re-screening: screen every cause
-    against the current model, fit the best, accept it only when it is significant itself
-    (F-test of the extended model against the previous one at :data:`P_SIGNIFICANT` on the
-    effective sample count, and a lower AIC); then hold it (its fitted values in the
-    overrides, or in the exports for a sensor cause) and screen the remaining causes again.
-    Stops when nothing significant is left or at :data:`MAX_CAUSES` causes."""
+def fit_driver(base: Baseline, held: Held, sse0: float, n_eff: int, progress=None) -> dict:
+    """The driver nuisance (:data:`~lmp2drake.analysis.effects.DRIVER_NUISANCE`) fitted on top
+    of the held causes: Gauss-Newton from our driver's fractions and preview (the held
+    model's own lap, no screening probes), scored against the baseline."""
+    say = progress or (lambda msg: None)
+    e = DRIVER_NUISANCE
+    say("fitting the driver's limit fractions and preview (nuisance)")
+    theta0 = {p.key: p.nominal for p in e.fitted}
+    r0 = residual(base, held.al)
+    p0 = Point(u_of(e, theta0), r0, float(r0 @ r0), held.al, held.sim_log)
+    f = fit_effect(base, e, theta0, points=[p0], car_fixed=held.car, sensor_fixed=held.sensor)
+    return _scored(f, e, sse0, n_eff)
+
+
+def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
+                   driver_gate=None) -> tuple[list, list, list]:
+    """(winners, every fit tried, screenings) by forward selection with re-screening: screen
+    every cause against the current model, fit the best, accept it only when it is
+    significant itself (F-test of the extended model against the previous one at
+    :data:`P_SIGNIFICANT` on the effective sample count, and a lower AIC); then hold it (its
+    fitted values in the overrides, or in the exports for a sensor cause) and screen the
+    remaining causes again. Stops when nothing significant is left or at :data:`MAX_CAUSES`
+    causes.
+
+    ``driver_gate(held) -> dict`` (:func:`.capability.driver_gate`): where it says
+    ``suspected`` (the measured car's responses match the held model's, the driver's choices
+    do not), the driver nuisance (:func:`fit_driver`) is fitted beside the screened causes
+    of that step and competes with them on the same test; once held it is not fitted again."""
     say = progress or (lambda msg: None)
     held = baseline_held(base)
     sse_prev, k_prev = sse0, 0
@@ -101,6 +124,12 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None) -> tu
                             "theta": c["theta"]} for c in scr])
         fits = fit_candidates(base, scr, sse0, n_eff, say, held,
                               MAX_FITTED if step == 0 else MAX_FITTED_LATER)
+        if driver_gate is not None and DRIVER_NUISANCE.name not in held.names:
+            gate = driver_gate(held)
+            screenings[-1].append({"name": DRIVER_NUISANCE.name, "driver_gate": gate})
+            if gate.get("suspected"):
+                fits.append(fit_driver(base, held, sse0, n_eff, say))
+                fits.sort(key=lambda f: f["sse"])
         for f in fits:
             f["step"] = step + 1
             f["held"] = list(held.names)
@@ -164,8 +193,10 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
                 params[p.key]["uncertainty_profile"] = jc[e.name]["parameters"][p.key]["sigma_profile"]
         entry = {
             "name": e.name, "target": e.target,
-            "mode": ("qss driver, full simulation in the loop" if e.target == "car"
-                     else "re-export of the simulated log"),
+            "mode": {"car": "qss driver, full simulation in the loop",
+                     "driver": "the driver's limit fractions and preview (a nuisance, not a "
+                               "car cause), full simulation in the loop"}.get(
+                         e.target, "re-export of the simulated log"),
             "parameters": params,
             "correlation": jc[e.name]["correlation"] if win and e.name in jc else f.get("correlation", []),
             "acts_on": where_gained(base.al, f["al"]),
@@ -176,7 +207,7 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
                          "p_value_vs_baseline": f["p_value"],
                          "significant": f["significant"], "winner": win,
                          "signature": e.signature,
-                         "simulations": len(f["history"]) if e.target == "car" else 0}}
+                         "simulations": len(f["history"]) if e.target != "sensor" else 0}}
         if win and e.name in jc:
             entry["identifiable"] = jc[e.name]["identifiable"]
             for key in ("family", "separating_channels"):
