@@ -29,7 +29,10 @@ Algorithm (docs/diagnosis.md); each stage has its own module:
    only when it is significant itself: the F-test of the extended model against the
    previous one at ``P_SIGNIFICANT`` with the effective sample count (residuals are
    correlated over ``CORRELATION_M``) and a lower AIC. Stops when nothing significant is left
-   or at ``MAX_CAUSES``.
+   or at ``MAX_CAUSES``. Where the capability gate (:func:`.capability.driver_gate`) finds
+   the measured car's responses equal to the current model's and the driver's choices not,
+   the driver's limit fractions and preview (``effects.DRIVER_NUISANCE``) are fitted beside
+   that step's causes and compete on the same test.
 5. **Joint refit and uncertainty** (:mod:`.identifiability`). The winners are refitted
    together from their sequential values; a fresh Jacobian there gives each parameter's
    1-sigma (covariance scaled by the residual variance per effective sample), each cause's
@@ -41,8 +44,9 @@ Algorithm (docs/diagnosis.md); each stage has its own module:
 7. **Driver** (:mod:`.capability`). The car's responses a driver cannot fake (steering for
    an ay at a speed, ax for a brake pressure, ax for a throttle) measured against the
    baseline's and against each named car cause's own lap; the driver's choices per corner.
-   When the car is unchanged and every named car cause is contradicted, the verdict is
-   ``driver``, with the corners where the driver left the most time.
+   When the car is unchanged and every named car cause is contradicted (or the driver
+   nuisance was accepted and no car cause stands beside it), the verdict is ``driver``, with
+   the corners where the driver left the most time.
 """
 from __future__ import annotations
 
@@ -86,8 +90,9 @@ def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str,
               "baseline_sse": sse0, "n_effective": n_eff, "mode": "qss", "mode_note": MODE_NOTE}
     winners, al_after, sim_after = [], base.al, base.sim_log
     if disc:
-        winners, fits, screenings = forward_select(base, sse0, n_eff, say,
-                                                   driver_gate=driver_gate(base, measured))
+        winners, fits, screenings, gates = forward_select(base, sse0, n_eff, say,
+                                                          driver_gate=driver_gate(base, measured))
+        result["driver_gate"] = gates
         result["screening"] = screenings[0]
         result["screening_steps"] = screenings
         joint, al_after, sim_after = joint_refit(base, winners, sse0, n_eff, say)

@@ -100,8 +100,8 @@ def fit_driver(base: Baseline, held: Held, sse0: float, n_eff: int, progress=Non
 
 
 def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
-                   driver_gate=None) -> tuple[list, list, list]:
-    """(winners, every fit tried, screenings) by forward selection with re-screening: screen
+                   driver_gate=None) -> tuple[list, list, list, list]:
+    """(winners, every fit tried, screenings, driver gates) by forward selection with re-screening: screen
     every cause against the current model, fit the best, accept it only when it is
     significant itself (F-test of the extended model against the previous one at
     :data:`P_SIGNIFICANT` on the effective sample count, and a lower AIC); then hold it (its
@@ -112,11 +112,12 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     ``driver_gate(held) -> dict`` (:func:`.capability.driver_gate`): where it says
     ``suspected`` (the measured car's responses match the held model's, the driver's choices
     do not), the driver nuisance (:func:`fit_driver`) is fitted beside the screened causes
-    of that step and competes with them on the same test; once held it is not fitted again."""
+    of that step and competes with them on the same test; once held it is not fitted again.
+    Each step's gate is returned (``driver gates``, with the step and the held causes)."""
     say = progress or (lambda msg: None)
     held = baseline_held(base)
     sse_prev, k_prev = sse0, 0
-    winners, tried, screenings = [], [], []
+    winners, tried, screenings, gates = [], [], [], []
     for step in range(MAX_CAUSES):
         say(f"screening (step {step + 1})")
         scr = screen(base, say, held)
@@ -126,7 +127,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                               MAX_FITTED if step == 0 else MAX_FITTED_LATER)
         if driver_gate is not None and DRIVER_NUISANCE.name not in held.names:
             gate = driver_gate(held)
-            screenings[-1].append({"name": DRIVER_NUISANCE.name, "driver_gate": gate})
+            gates.append(dict(gate, step=step + 1, held=list(held.names)))
             if gate.get("suspected"):
                 fits.append(fit_driver(base, held, sse0, n_eff, say))
                 fits.sort(key=lambda f: f["sse"])
@@ -147,7 +148,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
         car, sensor = dict(held.car), dict(held.sensor)
         (sensor if best["effect"].target == "sensor" else car).update(best["theta"])
         held = Held(car, sensor, best["al"], best["sim_log"], held.names + (best["name"],))
-    return winners, tried, screenings
+    return winners, tried, screenings, gates
 
 
 def joint_refit(base: Baseline, winners: list[dict], sse0: float, n_eff: int, progress=None):
