@@ -34,7 +34,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from lmp2drake.analysis.diagnose.residuals import smooth
+from lmp2drake.analysis.diagnose.residuals import TOLERANCE, smooth
 from lmp2drake.analysis.logger_model import BRAKE_FULL_PRESSURE_PA
 from lmp2drake.core.units import GRAVITY
 
@@ -71,6 +71,11 @@ STRAIGHT_MIN_SPEED_MPS = 20.0
 # brake point moves by 5 m on average.
 USAGE_DIFF = 0.015
 BRAKE_POINT_DIFF_M = 5.0
+# A: ... or the apex speeds by more than the speed channel's model tolerance on average
+# (residuals.TOLERANCE, 0.25 m/s): the issue's cautious driver (corners at 94/95 % instead of
+# 97 %) changes the corners' peak acceleration by 1.2 % and the brake points by 3 m, but the
+# apex speeds by 0.68 and 0.29 m/s (docs/diagnosis.md)
+APEX_SPEED_DIFF_MPS = TOLERANCE["speed_mps"]
 # which car response each catalogue car cause must change (sensor causes are the logger's)
 # (steering: left- and right-hand corners apart, a lateral bias has opposite signs in them)
 RESPONSES = ("steering_left", "steering_right", "steering_straight", "braking", "drive")
@@ -443,9 +448,23 @@ def compare_capability(measured: dict, baseline: dict) -> dict:
             row["time_lost_s"] = lost[row["corner"]]["time_lost_s"]
     used = [r["capability_used_vs_baseline"] for r in per_corner if "capability_used_vs_baseline" in r]
     bps = [r["brake_point_s_m_diff"] for r in per_corner if "brake_point_s_m_diff" in r]
+    apex = [abs(r["apex_speed_mps_diff"]) for r in per_corner if "apex_speed_mps_diff" in r]
     return {"responses": responses, "corners": per_corner,
             "mean_capability_used_vs_baseline": float(np.mean(used)) if used else None,
-            "mean_brake_point_shift_m": float(np.mean(bps)) if bps else None}
+            "mean_brake_point_shift_m": float(np.mean(bps)) if bps else None,
+            "mean_abs_apex_speed_diff_mps": float(np.mean(apex)) if apex else None}
+
+
+def choices_differ(cmp: dict) -> bool:
+    """Whether the driver's choices differ (:func:`compare_capability`'s output): the
+    envelope used by more than :data:`USAGE_DIFF`, the brake points by more than
+    :data:`BRAKE_POINT_DIFF_M` or the apex speeds by more than :data:`APEX_SPEED_DIFF_MPS`
+    on average."""
+    used, shift = cmp["mean_capability_used_vs_baseline"], cmp["mean_brake_point_shift_m"]
+    apex = cmp.get("mean_abs_apex_speed_diff_mps")
+    return bool((used is not None and abs(1.0 - used) > USAGE_DIFF)
+                or (shift is not None and abs(shift) > BRAKE_POINT_DIFF_M)
+                or (apex is not None and apex > APEX_SPEED_DIFF_MPS))
 
 
 def _contradicted(c: Mapping, resp_meas: dict, baseline_features: dict, measured_features: dict,
@@ -516,8 +535,7 @@ def driver_verdict(measured_features: dict, baseline_features: dict,
             standing.append(c["name"])
     used = cmp["mean_capability_used_vs_baseline"]
     shift = cmp["mean_brake_point_shift_m"]
-    driver_differs = ((used is not None and abs(1.0 - used) > USAGE_DIFF)
-                      or (shift is not None and abs(shift) > BRAKE_POINT_DIFF_M))
+    driver_differs = choices_differ(cmp)
     # a logger cause named beside the car causes is the logger's, whoever drove; named alone
     # (no car cause to refute) it keeps the diagnosis's verdict
     # ... and beside the fitted driver nuisance a logger cause is the logger's as well
@@ -532,6 +550,7 @@ def driver_verdict(measured_features: dict, baseline_features: dict,
                              else None),
            "driver_choices_differ": bool(driver_differs),
            "mean_capability_used_vs_baseline": used, "mean_brake_point_shift_m": shift,
+           "mean_abs_apex_speed_diff_mps": cmp["mean_abs_apex_speed_diff_mps"],
            "understeer_gradient_rad_per_mps2": {
                "measured": (measured_features.get("steering") or {}).get("K_rad_per_mps2"),
                "baseline": (baseline_features.get("steering") or {}).get("K_rad_per_mps2")},
@@ -607,9 +626,7 @@ def driver_gate(base, measured: pd.DataFrame):
     selection's held model (``held``: its simulated log and logger overrides) that says
     ``suspected`` when the measured car's responses (:data:`RESPONSES`: steering for an ay,
     ax for a brake pressure, ax for a throttle) match the held model's - none differs, at
-    least one available - while the driver's choices do not (the envelope used by more than
-    :data:`USAGE_DIFF`, or brake points by more than :data:`BRAKE_POINT_DIFF_M` on
-    average). A car cause changes a response; a driver changes only the choices, so only
+    least one available - while the driver's choices do not (:func:`choices_differ`). A car cause changes a response; a driver changes only the choices, so only
     then may the driver's fractions take part of the lap. No simulation: the held model's
     lap is the forward selection's own."""
     from lmp2drake.analysis.diagnose.residuals import export_model
@@ -633,12 +650,11 @@ def driver_suspected(measured_features: dict, model_features: dict) -> dict:
     avail = [k for k, r in resp.items() if r.get("available")]
     changed = [k for k in avail if resp[k]["differs"]]
     used, shift = cmp["mean_capability_used_vs_baseline"], cmp["mean_brake_point_shift_m"]
-    differs = ((used is not None and abs(1.0 - used) > USAGE_DIFF)
-               or (shift is not None and abs(shift) > BRAKE_POINT_DIFF_M))
-    return {"suspected": bool(avail and not changed and differs),
+    return {"suspected": bool(avail and not changed and choices_differ(cmp)),
             "responses_available": avail, "responses_changed": changed,
             "z": {k: float(resp[k]["z"]) for k in avail},
-            "capability_used_vs_model": used, "brake_point_shift_m": shift}
+            "capability_used_vs_model": used, "brake_point_shift_m": shift,
+            "apex_speed_diff_mps": cmp["mean_abs_apex_speed_diff_mps"]}
 
 
 #: channels the comparison needs at all (steering, throttle, brake and gear add responses)
