@@ -160,7 +160,8 @@ def test_the_driver_nuisance_is_gated_on_the_car_responses():
     50 % more understeer steering is a car change (steering_left differs), never the
     driver's; the baseline against itself is neither (the choices do not differ)."""
     s = np.arange(0.0, 3000.0, 1.0)
-    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0), length=3000.0)
+    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0),
+                         length=3000.0)
     kw = {"wheelbase_m": L, "steering_ratio": RATIO}
     fb = cap.capability_features(_sweep(15.0, K), tr, **kw)
     cautious = cap.driver_suspected(cap.capability_features(_sweep(13.5, K), tr, **kw), fb)
@@ -177,7 +178,8 @@ def test_a_fitted_driver_with_no_car_cause_standing_is_the_driver_verdict():
     that the responses cannot refute (its own lap changes no response) keeps the car's
     verdict: the comparison never clears a cause it cannot see."""
     s = np.arange(0.0, 3000.0, 1.0)
-    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0), length=3000.0)
+    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0),
+                         length=3000.0)
     kw = {"wheelbase_m": L, "steering_ratio": RATIO}
     fb = cap.capability_features(_sweep(15.0, K), tr, **kw)
     fs = cap.capability_features(_sweep(13.5, K), tr, **kw)

@@ -509,7 +509,8 @@ def driver_verdict(measured_features: dict, baseline_features: dict,
 
     ``car_causes``: the diagnosis's named causes (dicts with ``name``, ``target`` and
     optionally ``features``: :func:`capability_features` of the fitted cause's own simulated
-    lap; ``target`` ``driver``: the fitted driver nuisance, with its ``values``). The car is taken as unchanged when no car response (steering, braking, drive)
+    lap; ``target`` ``driver``: the fitted driver nuisance, with its ``values``). The car is
+    taken as unchanged when no car response (steering, braking, drive)
     differs from the baseline's; a named car cause is contradicted (:func:`_contradicted`)
     when the responses it changes are unchanged in the measured car. The verdict is
     ``driver`` when the car is unchanged, the driver's choices differ (envelope used or
@@ -626,7 +627,8 @@ def driver_gate(base, measured: pd.DataFrame):
     selection's held model (``held``: its simulated log and logger overrides) that says
     ``suspected`` when the measured car's responses (:data:`RESPONSES`: steering for an ay,
     ax for a brake pressure, ax for a throttle) match the held model's - none differs, at
-    least one available - while the driver's choices do not (:func:`choices_differ`). A car cause changes a response; a driver changes only the choices, so only
+    least one available - while the driver's choices do not (:func:`choices_differ`). A car
+    cause changes a response; a driver changes only the choices, so only
     then may the driver's fractions take part of the lap. No simulation: the held model's
     lap is the forward selection's own."""
     from lmp2drake.analysis.diagnose.residuals import export_model

@@ -101,9 +101,9 @@ def fit_driver(base: Baseline, held: Held, sse0: float, n_eff: int, progress=Non
 
 def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                    driver_gate=None) -> tuple[list, list, list, list]:
-    """(winners, every fit tried, screenings, driver gates) by forward selection with re-screening: screen
-    every cause against the current model, fit the best, accept it only when it is
-    significant itself (F-test of the extended model against the previous one at
+    """(winners, every fit tried, screenings, driver gates) by forward selection with
+    re-screening: screen every cause against the current model, fit the best, accept it
+    only when it is significant itself (F-test of the extended model against the previous one at
     :data:`P_SIGNIFICANT` on the effective sample count, and a lower AIC); then hold it (its
     fitted values in the overrides, or in the exports for a sensor cause) and screen the
     remaining causes again. Stops when nothing significant is left or at :data:`MAX_CAUSES`

@@ -30,7 +30,8 @@ from lmp2drake.analysis.effects import CATALOGUE, Effect
 from lmp2drake.core.errors import InputError
 
 
-def _screen_car(base: Baseline, effect: Effect, held: "Held") -> tuple[dict, float, list[Point], dict]:
+def _screen_car(base: Baseline, effect: Effect,
+                held: "Held") -> tuple[dict, float, list[Point], dict]:
     """Probes on both sides of nominal (full simulations on top of the held causes), a
     quadratic SSE surface through them and its minimum in the range: first magnitude and
     predicted SSE drop; and a second start for the fit, the Gauss-Newton step on the probes'
