@@ -63,14 +63,11 @@ def test_driver_limits_reach_the_scenario():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "on the diagnosis of 2026-12-17 (before the diag-select forward selection) the lap names "
-    "tyre_asymmetry and mass as winners; the car responses are all unchanged (|z| < 1.5) but "
-    "a -200 N tyre_asymmetry changes no response detectably on a 25 s lap, so it cannot be "
-    "refuted and the verdict stays explained (docs/diagnosis.md)"))
 def test_cautious_driver_is_not_blamed_on_the_car(tmp_path):
     """Correct answer, stated before the run: no car cause; the verdict ``driver`` (the nominal
-    car at 86/80/94/95 % of the limits with a 0.5 s preview, issue 14 item 3)."""
+    car at 86/80/94/95 % of the limits with a 0.5 s preview, issue 14 item 3). Measured once
+    (docs/diagnosis.md): the capability gate opens, the driver nuisance is accepted at step 1
+    (0.858/0.800/0.941/0.950/0.50 s), no car cause after it: ``driver``."""
     path = make_measured(tmp_path, {}, seed=31, extra=CAUTIOUS_DRIVER, name="cautious")
     d = diagnose(read_motec_csv(path), car=CAR, track=load_track("zwartkops"))
     dv = d["driver"]
@@ -79,6 +76,7 @@ def test_cautious_driver_is_not_blamed_on_the_car(tmp_path):
           "responses", {k: r.get("z") for k, r in dv["car_responses"].items()},
           "used", dv["mean_capability_used_vs_baseline"], dv["corners_most_time_left"])
     assert d["verdict"] == "driver", (d["verdict"], dv["car_causes_standing"], dv["car_responses"])
+    assert not [c for c in d["causes"] if c["evidence"]["winner"] and c["target"] == "car"]
     assert not dv["car_responses_changed"]
     assert dv["corners_most_time_left"] and all(
         c["time_lost_s"] > 0 and math.isfinite(c["time_lost_s"]) for c in dv["corners_most_time_left"][:1])
