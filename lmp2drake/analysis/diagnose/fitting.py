@@ -82,10 +82,42 @@ def fit_car(base: Baseline, effect: Effect, pts: list[Point], car_fixed, iterati
             radius = 0.5 * step
         if not improved:
             break
+    else:
+        if k == 1 and J is not None:
+            _parabolic_steps(base, effect, pts, car_fixed, sensor_fixed)
     best = min(pts, key=lambda p: p.sse)
     if J is None:
         J, best = jacobian(pts, scale)
     return best, J, pts
+
+
+PARABOLIC_STEPS = 3     # A: line-search steps after a 1-parameter fit still moving at its end
+
+
+def _parabolic_steps(base, effect, pts, car_fixed, sensor_fixed, steps: int = PARABOLIC_STEPS):
+    """A 1-parameter fit whose Gauss-Newton steps were still improving after the last
+    Jacobian (a narrow curved valley: the rear grip, each step a third of the way,
+    docs/diagnosis.md): up to ``steps`` parabolic steps through the best point and its two
+    nearest simulated neighbours, each at most :data:`FIT_STEP` of the range from the best,
+    kept only when the simulated SSE is lower (a miss becomes a neighbour that brackets)."""
+    span = FIT_STEP * float(u_scale(effect)[0])
+    for _ in range(steps):
+        best = min(pts, key=lambda p: p.sse)
+        near = sorted((p for p in pts if p is not best and abs(p.u[0] - best.u[0]) > 1e-12),
+                      key=lambda p: abs(p.u[0] - best.u[0]))[:2]
+        if len(near) < 2:
+            return
+        x = np.array([best.u[0]] + [p.u[0] for p in near])
+        y = np.array([best.sse] + [p.sse for p in near])
+        a, b, _ = np.polyfit(x - x[0], y, 2)
+        if a <= 0:
+            return
+        dx = float(np.clip(-b / (2 * a), -span, span))
+        u = u_clip(effect, best.u + dx)
+        if abs(u[0] - best.u[0]) < FIT_TOL * float(u_scale(effect)[0]) or any(
+                abs(u[0] - p.u[0]) < 1e-9 for p in pts):
+            return
+        pts.append(car_point(base, effect, u, car_fixed, sensor_fixed))
 
 
 def export_columns(base: Baseline, effect: Effect, theta, sim_log, fixed_sensor=None):
