@@ -112,9 +112,6 @@ def test_uncertainty_from_the_covariance_matches_the_profile(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="measured once (docs/diagnosis.md): step 1 accepted "
-                   "tyre_longitudinal (p = 1e-46), then wind (p = 7e-14) and drag (p = 3e-7); "
-                   "tyre_balance was fitted in step 1 and lost on SSE - not solved in this session")
 def test_rear_only_grip_is_tyre_balance(tmp_path):
     """Truth: rear grip x0.95 alone (front unchanged). Correct answer: `tyre_balance` at
     0.95 +- 0.0125 (25 % of the deviation) as the first winner, and neither
