@@ -30,12 +30,10 @@ from lmp2drake.analysis.effects import CATALOGUE, Effect
 from lmp2drake.core.errors import InputError
 
 
-def _screen_car(base: Baseline, effect: Effect,
-                held: "Held") -> tuple[dict, float, list[Point], dict]:
+def _screen_car(base: Baseline, effect: Effect, held: "Held") -> tuple[dict, float, list[Point]]:
     """Probes on both sides of nominal (full simulations on top of the held causes), a
     quadratic SSE surface through them and its minimum in the range: first magnitude and
-    predicted SSE drop; and a second start for the fit, the Gauss-Newton step on the probes'
-    residual vectors (:func:`.surface.gn_start`)."""
+    predicted SSE drop."""
     theta0 = {p.key: p.nominal for p in effect.fitted}
     u0 = u_of(effect, theta0)
     scale = u_scale(effect)
@@ -51,8 +49,7 @@ def _screen_car(base: Baseline, effect: Effect,
     # than the other; the drop seen at a probe is a sure lower bound, so the prediction is
     # capped at twice it.
     seen = p0.sse - bestp.sse
-    start = theta_of(effect, gn_start(effect, pts, scale, 0.5))
-    return theta_of(effect, u1), min(p0.sse - max(f1, 0.0), 2.0 * max(seen, 0.0)), pts, start
+    return theta_of(effect, u1), min(p0.sse - max(f1, 0.0), 2.0 * max(seen, 0.0)), pts
 
 
 @dataclass
@@ -89,7 +86,11 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
         try:
             if e.target == "car":
                 say(f"screening {e.name}")
-                theta, pred, pts, start = _screen_car(base, e, held)
+                theta, pred, pts = _screen_car(base, e, held)
+                # the fit's second start: the Gauss-Newton step on the probes' residual
+                # vectors (surface.gn_start; the SSE surface can point the wrong side)
+                if pts:
+                    start = theta_of(e, gn_start(e, pts, u_scale(e), 0.5))
             elif len(e.fitted) == 1:
                 theta, sse1 = sensor_search(base, e, held.sim_log, held.sensor)
                 pred = sse0 - sse1
