@@ -82,10 +82,42 @@ def fit_car(base: Baseline, effect: Effect, pts: list[Point], car_fixed, iterati
             radius = 0.5 * step
         if not improved:
             break
+    else:
+        if k == 1 and J is not None:
+            _parabolic_steps(base, effect, pts, car_fixed, sensor_fixed)
     best = min(pts, key=lambda p: p.sse)
     if J is None:
         J, best = jacobian(pts, scale)
     return best, J, pts
+
+
+PARABOLIC_STEPS = 3     # A: line-search steps after a 1-parameter fit still moving at its end
+
+
+def _parabolic_steps(base, effect, pts, car_fixed, sensor_fixed, steps: int = PARABOLIC_STEPS):
+    """A 1-parameter fit whose Gauss-Newton steps were still improving after the last
+    Jacobian (a narrow curved valley: the rear grip, each step a third of the way,
+    docs/diagnosis.md): up to ``steps`` parabolic steps through the best point and its two
+    nearest simulated neighbours, each at most :data:`FIT_STEP` of the range from the best,
+    kept only when the simulated SSE is lower (a miss becomes a neighbour that brackets)."""
+    span = FIT_STEP * float(u_scale(effect)[0])
+    for _ in range(steps):
+        best = min(pts, key=lambda p: p.sse)
+        near = sorted((p for p in pts if p is not best and abs(p.u[0] - best.u[0]) > 1e-12),
+                      key=lambda p: abs(p.u[0] - best.u[0]))[:2]
+        if len(near) < 2:
+            return
+        x = np.array([best.u[0]] + [p.u[0] for p in near])
+        y = np.array([best.sse] + [p.sse for p in near])
+        a, b, _ = np.polyfit(x - x[0], y, 2)
+        if a <= 0:
+            return
+        dx = float(np.clip(-b / (2 * a), -span, span))
+        u = u_clip(effect, best.u + dx)
+        if abs(u[0] - best.u[0]) < FIT_TOL * float(u_scale(effect)[0]) or any(
+                abs(u[0] - p.u[0]) < 1e-9 for p in pts):
+            return
+        pts.append(car_point(base, effect, u, car_fixed, sensor_fixed))
 
 
 def export_columns(base: Baseline, effect: Effect, theta, sim_log, fixed_sensor=None):
@@ -133,13 +165,16 @@ def sensor_search(base: Baseline, effect: Effect, sim_log, fixed_sensor=None) ->
 
 def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
                car_fixed: Mapping[str, float] | None = None, points=None,
-               sensor_fixed: Mapping[str, float] | None = None) -> dict:
+               sensor_fixed: Mapping[str, float] | None = None, starts=()) -> dict:
     """Fit ``effect`` with the simulation in the loop (sensor causes on re-exports), on top of
     the held causes (``car_fixed`` car overrides, ``sensor_fixed`` logger overrides).
 
     Car causes: Gauss-Newton on the full simulation (our driver on the QSS profile of the
-    candidate car) from the screening points (``points``, simulated about the same held
-    causes), :data:`FIT_ITERATIONS` Jacobians at most. The uncertainty here is the cheap one
+    candidate car) from the best of the screening points (``points``, simulated about the
+    same held causes), the screening estimate ``theta0`` and the other ``starts`` (thetas:
+    the screening's Gauss-Newton step on the residual vectors), each start simulated once
+    unless it lies within :data:`FIT_STEP` of a point already simulated;
+    :data:`FIT_ITERATIONS` Jacobians at most. The uncertainty here is the cheap one
     (the fit's last Jacobian); the winners get theirs from :mod:`.identifiability`."""
     car_fixed = dict(car_fixed or {})
     sensor_fixed = dict(sensor_fixed or {})
@@ -167,6 +202,13 @@ def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
             # the screening estimate itself
             u = u_of(effect, theta)
             if not any(np.allclose(u, p.u) for p in points):
+                points.append(car_point(base, effect, u, car_fixed, sensor_fixed))
+        sc = u_scale(effect)
+        for th in starts:
+            if th is None:
+                continue
+            u = u_of(effect, th)
+            if all(float(np.linalg.norm((u - p.u) / sc)) > FIT_STEP for p in points):
                 points.append(car_point(base, effect, u, car_fixed, sensor_fixed))
         pbest, Jd, points = fit_car(base, effect, points, car_fixed, FIT_ITERATIONS, sensor_fixed)
         history = [(theta_of(effect, p.u), p.sse) for p in points]

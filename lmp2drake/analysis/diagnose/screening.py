@@ -23,6 +23,7 @@ from lmp2drake.analysis.diagnose.surface import (
     quad_min,
     theta_of,
     u_of,
+    gn_start,
     u_scale,
 )
 from lmp2drake.analysis.effects import CATALOGUE, Effect
@@ -81,11 +82,15 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
         if not cause_available(e, base.measured) or e.name in held.names:
             continue
         theta0 = {p.key: p.nominal for p in e.fitted}
-        pts = None
+        pts, start = None, None
         try:
             if e.target == "car":
                 say(f"screening {e.name}")
                 theta, pred, pts = _screen_car(base, e, held)
+                # the fit's second start: the Gauss-Newton step on the probes' residual
+                # vectors (surface.gn_start; the SSE surface can point the wrong side)
+                if pts:
+                    start = theta_of(e, gn_start(e, pts, u_scale(e), 0.5))
             elif len(e.fitted) == 1:
                 theta, sse1 = sensor_search(base, e, held.sim_log, held.sensor)
                 pred = sse0 - sse1
@@ -96,6 +101,7 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
             out.append({"name": e.name, "predicted_sse_drop": 0.0, "theta": theta0,
                         "error": str(exc)})
             continue
-        out.append({"name": e.name, "predicted_sse_drop": pred, "theta": theta, "points": pts})
+        out.append({"name": e.name, "predicted_sse_drop": pred, "theta": theta, "points": pts,
+                    "start_gn": start})
     out.sort(key=lambda c: -c["predicted_sse_drop"])
     return out
