@@ -88,10 +88,13 @@ SPIN_YAW_ERROR_DEG = 60.0     # heading error to the track direction that counts
 CHECK_PERIOD_S = 0.5          # failure checks and progress updates
 LOG_RATE_HZ = 100.0
 FLOOR_REF_Z_M = 0.060         # ride-height reference: the floor's underside in V (docs/assumptions.md)
-# RK3 target accuracy of the lap: bench/bench_accuracy.py shows distance, RMS pitch/roll and
-# peak ay unchanged (to 0.2 mm and 4 digits) from 1e-4 to 3e-2; the step is then mostly set
-# by stability (the ~450 rad/s wheel hop), see docs/performance.md.
-LAP_ACCURACY = 3e-2
+# RK3 target accuracy of the lap. With the step cap below, the cap sets almost every step from
+# 1e-1 on (the error control still shortens a step where the set-up is stiff): 54.4k derivative
+# evaluations on the 60 s DOE lap against 71.6k at 3e-2 (issue 19), for a DOE objective change
+# of -0.6 mm mean, 0.5 mm spread and 1.2 mm at most (8 LHS samples and the factors' extremes;
+# bench/bench_integrators.py, docs/performance.md). A fixed 3.33 ms step saves as much on the
+# nominal car but is 16 mm off on the stiffest corner of the 3 SDS design space.
+LAP_ACCURACY = 1e-1
 # RK3 step cap, as a fraction of the driver's update period: the 100 Hz driver, gearbox and
 # logger events cut the integration into 10 ms intervals, and the error-controlled step is
 # ~2.8-3.4 ms. A cap just above a third of the interval gives 3 steps per interval with no

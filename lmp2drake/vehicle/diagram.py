@@ -159,20 +159,53 @@ def set_static_state(plant_context, model: CarModel, *, tyre_stiffness_N_per_m: 
 
 
 def make_simulator(diagram, *, integrator: str = "runge_kutta3", max_step_s: float = 0.02,
-                   accuracy: float = 1e-3):
-    """A Simulator with an error-controlled explicit integrator (see docs/performance.md)."""
+                   accuracy: float = 1e-3, fixed_step: bool = False):
+    """A Simulator with an explicit integrator (see docs/performance.md): error-controlled to
+    ``accuracy`` with steps up to ``max_step_s`` (s), or, with ``fixed_step``, every step
+    exactly ``max_step_s`` (shortened only to land on a discrete event)."""
     sim = Simulator(diagram)
-    ResetIntegratorFromFlags(sim, integrator, max_step_s)
-    sim.get_mutable_integrator().set_target_accuracy(accuracy)
+    _set_integrator(sim, integrator, max_step_s, accuracy, fixed_step)
     return sim
 
 
-def renew_integrator(sim, *, integrator: str = "runge_kutta3") -> None:
-    """Give ``sim`` a fresh ``integrator`` with the current one's maximum step and target
-    accuracy. An error-controlled integrator keeps its step-size history through
-    ``Simulator.Initialize()``, so a re-used Simulator repeats a fresh one's steps only with a
-    fresh integrator (measured: 465 instead of 466 steps in the first second of a lap)."""
-    old = sim.get_integrator()
-    max_step_s, accuracy = old.get_maximum_step_size(), old.get_target_accuracy()
+def _set_integrator(sim, integrator: str, max_step_s: float, accuracy: float,
+                    fixed_step: bool) -> None:
     ResetIntegratorFromFlags(sim, integrator, max_step_s)
-    sim.get_mutable_integrator().set_target_accuracy(accuracy)
+    integ = sim.get_mutable_integrator()
+    if fixed_step:
+        if not integ.get_fixed_step_mode():   # integrators without error control always are
+            integ.set_fixed_step_mode(True)
+    elif integ.get_fixed_step_mode():
+        raise ValueError(f"make_simulator: integrator {integrator!r} has no error control; "
+                         "expected fixed_step=True")
+    else:
+        integ.set_target_accuracy(accuracy)
+
+
+# Simulator flag names of the integrators, by class-name prefix (pybind names carry "_[float]")
+_INTEGRATOR_FLAGS = {"RungeKutta2": "runge_kutta2", "RungeKutta3": "runge_kutta3",
+                     "RungeKutta5": "runge_kutta5", "BogackiShampine3": "bogacki_shampine3",
+                     "SemiExplicitEuler": "semi_explicit_euler", "ExplicitEuler": "explicit_euler",
+                     "ImplicitEuler": "implicit_euler",
+                     "VelocityImplicitEuler": "velocity_implicit_euler"}
+
+
+def _integrator_name(integ) -> str:
+    cls = type(integ).__name__
+    for prefix in sorted(_INTEGRATOR_FLAGS, key=len, reverse=True):
+        if cls.startswith(prefix + "Integrator"):
+            return _INTEGRATOR_FLAGS[prefix]
+    raise ValueError(f"renew_integrator: no flag name known for {cls}; pass integrator=")
+
+
+def renew_integrator(sim, *, integrator: str | None = None) -> None:
+    """Give ``sim`` a fresh integrator of the same kind (or ``integrator``) with the current
+    one's maximum step, target accuracy and fixed-step mode. An error-controlled integrator
+    keeps its step-size history through ``Simulator.Initialize()``, so a re-used Simulator
+    repeats a fresh one's steps only with a fresh integrator (measured: 465 instead of 466
+    steps in the first second of a lap)."""
+    old = sim.get_integrator()
+    fixed = old.get_fixed_step_mode()
+    name = integrator or _integrator_name(old)
+    _set_integrator(sim, name, old.get_maximum_step_size(),
+                    1e-3 if fixed else old.get_target_accuracy(), fixed)
