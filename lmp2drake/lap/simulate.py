@@ -549,10 +549,12 @@ def _integrate(built: _LapDiagram, lap: _Lap, progress,
     t0 = time.perf_counter()
     deadline = t0 + wall_limit
 
+    ok = EventStatus.Succeeded()      # made once: the monitor runs after every step
+
     def monitor(context):
         if time.perf_counter() > deadline:
             return EventStatus.ReachedTermination(None, "wall limit")
-        return EventStatus.Succeeded()
+        return ok
 
     sim.set_monitor(monitor)
     t = 0.0

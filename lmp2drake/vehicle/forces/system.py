@@ -68,6 +68,11 @@ from typing import NamedTuple
 
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
+
+# Event results made once: the gear update returns one at 100 Hz (a fresh object costs a
+# pybind construction each time; the Simulator copies the value).
+_SUCCEEDED = EventStatus.Succeeded()
+_DID_NOTHING = EventStatus.DidNothing()
 from pydrake.systems.primitives import Demultiplexer, Integrator
 
 from lmp2drake.core.errors import InputError
@@ -672,11 +677,19 @@ class CarForces(LeafSystem):
         return self._out
 
     def _CalcForcesAndRates(self, context, output):
-        x, cmd, d, gear, cut = self._context_inputs(context)
+        # The one Python callback of every derivative evaluation (issue 19): the reads of
+        # _context_inputs inlined, each a single pybind call.
+        if self._pt is None:
+            gear, cut = 1, False
+        else:
+            g = context.get_discrete_state_vector().get_value()
+            gear, cut = int(g[0]), context.get_time() < g[1]
+        x = self._state_port.Eval(context)
         if self._external_road:
             fill_external_road(self._road, x, self._CF, self._G, self._rf)
         cells, lanes, seg = self._road_arrays
-        forces_and_rates_kernel(x, cmd, d, gear, cut, self._CF, self._G, self._rf, cells, lanes,
+        forces_and_rates_kernel(x, self._command_port.Eval(context), self._damper_port.Eval(context),
+                                gear, cut, self._CF, self._G, self._rf, cells, lanes,
                                 seg, self._DT, self._out, self._rates, self._fused)
         output.SetFromVector(self._fused)
 
@@ -685,9 +698,9 @@ class CarForces(LeafSystem):
         request = self._command_port.Eval(context)[CMD_GEAR_REQUEST]
         new = gearbox_update(self._pt, int(gear), shift_end, request, context.get_time())
         if new is None:
-            return EventStatus.DidNothing()
+            return _DID_NOTHING
         discrete_state.get_mutable_vector(self._gear_index).SetFromVector([float(new[0]), new[1]])
-        return EventStatus.Succeeded()
+        return _SUCCEEDED
 
     def _CalcGeneralizedForce(self, context, output):
         output.SetFromVector(self._context_compute(context)[:self._nv])
