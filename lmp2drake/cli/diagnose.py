@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 from lmp2drake.cli import emit, wrote_folder
+from lmp2drake.cli._types import whole
 from lmp2drake.cli.correlate import add_measured_arguments, check_model, load_measured, overrides_dict
 
 # Subsystem modules are imported inside the handlers: `lmp2drake --help` imports every CLI
@@ -15,6 +16,10 @@ from lmp2drake.cli.correlate import add_measured_arguments, check_model, load_me
 def register(subparsers) -> None:
     p = subparsers.add_parser("diagnose", help="find the cause of the discrepancies in a catalogue")
     add_measured_arguments(p)
+    p.add_argument("--workers", type=whole(1, 64), default=None,
+                   help="processes simulating the laps known in advance (screening probes, "
+                        "Jacobian columns); default one per core, at most 4; the result does "
+                        "not depend on it")
     p.set_defaults(handler=_diagnose)
 
 
@@ -54,7 +59,7 @@ def _diagnose(args) -> int:
     for w in m.attrs.get("warnings", []):
         sys.stderr.write(f"warning: {w}\n")
     r = diagnose(m, car=args.car, track=track, overrides=overrides_dict(args.overrides),
-                 out_dir=Path(args.out),
+                 out_dir=Path(args.out), workers=args.workers,
                  progress=(lambda msg: sys.stderr.write(f"{msg}\n")) if sys.stderr.isatty() else None)
     for n in r["notes"] + m.attrs.get("notes", []):
         sys.stderr.write(f"note: {n}\n")

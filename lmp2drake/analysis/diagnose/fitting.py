@@ -23,6 +23,7 @@ from lmp2drake.analysis.diagnose.residuals import (
     align_model,
     evaluate,
     export_model,
+    prefetch,
     objective,
     residual,
 )
@@ -54,12 +55,16 @@ def fit_car(base: Baseline, effect: Effect, pts: list[Point], car_fixed, iterati
     J = None
     for _ in range(iterations):
         cols = []
+        us = []
         for i in range(k):
             h = np.zeros(k)
             h[i] = FIT_STEP
             u = u_clip(effect, best.u + h * scale)
             if float(np.linalg.norm((u - best.u) / scale)) < 0.5 * FIT_STEP:
                 u = u_clip(effect, best.u - h * scale)
+            us.append(u)
+        prefetch(base, [dict(car_fixed) | theta_of(effect, u) for u in us])
+        for i, u in enumerate(us):
             q = car_point(base, effect, u, car_fixed, sensor_fixed)
             pts.append(q)
             cols.append((q.r - best.r) / ((u - best.u) / scale)[i])

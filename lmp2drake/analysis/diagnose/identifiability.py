@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lmp2drake.analysis.diagnose.fitting import covariance
-from lmp2drake.analysis.diagnose.residuals import FIT_STEP, Baseline, evaluate, residual
+from lmp2drake.analysis.diagnose.residuals import FIT_STEP, Baseline, evaluate, prefetch, residual
 from lmp2drake.analysis.diagnose.surface import Point, gn_step, is_wind, theta_of, u_clip, u_of, u_scale
 from lmp2drake.analysis.effects import SEPARATING_CHANNELS, Effect
 
@@ -82,12 +82,16 @@ def joint_jacobian(base: Baseline, jm: JointModel, p: Point) -> np.ndarray:
     step at a range end); one simulation per car parameter, one re-export per sensor one."""
     scale = jm.scale()
     cols = []
+    us = []
     for i in range(len(p.u)):
         h = np.zeros(len(p.u))
         h[i] = FIT_STEP * scale[i]
         u = jm.clip(p.u + h)
         if abs(u[i] - p.u[i]) < 0.5 * h[i]:
             u = jm.clip(p.u - h)
+        us.append(u)
+    prefetch(base, [jm.overrides(u)[0] for u in us])
+    for i, u in enumerate(us):
         q = joint_point(base, jm, u)
         cols.append((q.r - p.r) / ((u[i] - p.u[i]) / scale[i]))
     return np.column_stack(cols)
@@ -123,10 +127,13 @@ def _profile_1d(base, jm, best: Point, i: int, sigma_u: float, n_eff: int, k: in
     three SSEs gives the profile's 1-sigma (Delta chi2 = 1)."""
     scale = jm.scale()
     pts = []
+    us = []
     for sg in (-1.0, 1.0):
         u = best.u.copy()
         u[i] += sg * sigma_u * scale[i]
-        u = jm.clip(u)
+        us.append(jm.clip(u))
+    prefetch(base, [jm.overrides(u)[0] for u in us])
+    for u in us:
         if abs(u[i] - best.u[i]) < 1e-12:
             continue
         q = joint_point(base, jm, u)

@@ -50,6 +50,7 @@ Algorithm (docs/diagnosis.md); each stage has its own module:
 """
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Mapping
 
@@ -59,6 +60,7 @@ from lmp2drake.analysis.correlate import check_measured
 from lmp2drake.analysis.diagnose.capability import driver_gate, driver_section
 from lmp2drake.analysis.diagnose.inputs import check_inputs
 from lmp2drake.analysis.diagnose.outputs import error_summary, write_outputs
+from lmp2drake.analysis.diagnose.parallel import SimPool, default_workers
 from lmp2drake.analysis.diagnose.ranking import (
     forward_select,
     joint_refit,
@@ -66,6 +68,7 @@ from lmp2drake.analysis.diagnose.ranking import (
     verdict,
 )
 from lmp2drake.analysis.diagnose.residuals import discrepancies, objective, simulate_baseline
+from lmp2drake.core.errors import InputError
 
 MODE_NOTE = ("our driver on the QSS profile of each candidate car, full simulation "
              "for every car cause (screening and fit); sensor causes on re-exports "
@@ -74,15 +77,28 @@ MODE_NOTE = ("our driver on the QSS profile of each candidate car, full simulati
 
 
 def diagnose(measured: pd.DataFrame, *, car: str, track, overrides: Mapping[str, float] | None = None,
-             out_dir=None, progress=None) -> dict:
+             out_dir=None, progress=None, workers: int | None = None) -> dict:
     """The diagnosis of ``measured``; writes ``diagnosis.json``, ``report.md``, plots and the
-    extended parameter file into ``out_dir`` when given. Returns the diagnosis dict."""
+    extended parameter file into ``out_dir`` when given. Returns the diagnosis dict.
+
+    ``workers``: processes that simulate the laps known in advance (screening probes,
+    Jacobian columns; :mod:`.parallel`); default one per core (at most 4), 1 = all in this
+    process. The result does not depend on it."""
+    workers = default_workers() if workers is None else workers
+    if workers < 1 or workers != int(workers):
+        raise InputError(f"diagnose: workers: expected an integer >= 1, found {workers!r}")
+    with SimPool(int(workers), track) if workers > 1 else nullcontext() as pool:
+        return _diagnose(measured, car, track, overrides, out_dir, progress, pool)
+
+
+def _diagnose(measured, car, track, overrides, out_dir, progress, pool) -> dict:
     say = progress or (lambda msg: None)
     notes = check_measured(measured, track)
     track_notes, unavailable = check_inputs(measured, track)    # before any simulation
     notes += track_notes
     ov = dict(overrides or {})
     base = simulate_baseline(measured, car, track, ov, say)
+    base.pool = pool
     sse0, n_eff = objective(base.al)
     disc = discrepancies(base.al, measured)
     result = {"verdict": "no_significant_discrepancy", "discrepancies": disc, "causes": [],

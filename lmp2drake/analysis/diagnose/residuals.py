@@ -62,6 +62,7 @@ class Baseline:
     al: pd.DataFrame
     evaluations: list = field(default_factory=list)
     cache: dict = field(default_factory=dict)
+    pool: object = None     # a .parallel.SimPool, or None: every lap in this process
 
 
 def simulate_baseline(measured: pd.DataFrame, car: str, track, overrides: dict,
@@ -196,6 +197,34 @@ def residual(base: Baseline, al: pd.DataFrame) -> np.ndarray:
 
 def _key(car_ov: Mapping[str, float]) -> tuple:
     return tuple(sorted((k, round(float(v), 9)) for k, v in car_ov.items()))
+
+
+def prefetch(base: Baseline, car_ovs) -> int:
+    """Simulate the sets of car overrides ``car_ovs`` not yet cached, at once on the
+    baseline's worker pool (:mod:`.parallel`), into the cache :func:`evaluate` reads. Without
+    a pool, or with fewer than two to run, nothing happens (``evaluate`` runs them in turn).
+    A lap that raised in a worker is left out (``evaluate`` runs it again and raises). The
+    evaluations are recorded in the order given, as ``evaluate`` would record them.
+    Returns the number simulated."""
+    if base.pool is None:
+        return 0
+    todo = {}
+    for ov in car_ovs:
+        k = _key(ov)
+        if k not in base.cache and k not in todo:
+            todo[k] = dict(ov)
+    if len(todo) < 2:
+        return 0
+    runs = [dict(base.overrides) | ov for ov in todo.values()]
+    done = 0
+    for (k, ov), res in zip(todo.items(), base.pool.laps(base.car, runs, base.duration_s)):
+        if isinstance(res, Exception):
+            continue
+        log, status, wall = res
+        base.evaluations.append({"overrides": ov, "status": status, "wall_s": wall})
+        base.cache[k] = log
+        done += 1
+    return done
 
 
 def evaluate(base: Baseline, car_ov: Mapping[str, float], sensor_ov: Mapping[str, float],

@@ -16,10 +16,14 @@ import numpy as np
 
 from lmp2drake.analysis.diagnose.fitting import export_columns, lstsq_step, sensor_search
 from lmp2drake.analysis.diagnose.inputs import cause_available
-from lmp2drake.analysis.diagnose.residuals import Baseline, residual
+from lmp2drake.analysis.diagnose.residuals import Baseline, prefetch, residual
 from lmp2drake.analysis.diagnose.surface import (
     Point,
+    car_point,
+    cross_probe,
+    probe_overrides,
     probe_points,
+    u_probes,
     quad_min,
     theta_of,
     u_of,
@@ -52,6 +56,27 @@ def _screen_car(base: Baseline, effect: Effect, held: "Held") -> tuple[dict, flo
     return theta_of(effect, u1), min(p0.sse - max(f1, 0.0), 2.0 * max(seen, 0.0)), pts
 
 
+def _prefetch_probes(base: Baseline, held: "Held") -> None:
+    """Every car cause's probes at once on the worker pool, then the 2-parameter causes'
+    cross-term probes (which depend on the first ones) at once."""
+    cars = [e for e in CATALOGUE
+            if e.target == "car" and cause_available(e, base.measured) and e.name not in held.names]
+    u0s = {e.name: u_of(e, {p.key: p.nominal for p in e.fitted}) for e in cars}
+    prefetch(base, [ov for e in cars for ov in probe_overrides(e, u0s[e.name], held.car)])
+    cross = []
+    r0 = residual(base, held.al)
+    for e in (e for e in cars if len(e.fitted) == 2):
+        u0 = u0s[e.name]
+        try:
+            pts = [Point(u0, r0, float(r0 @ r0), held.al, held.sim_log)]
+            pts += [car_point(base, e, u, held.car, held.sensor)
+                    for u in u_probes(e, u0)]
+        except InputError:
+            continue
+        cross.append(dict(held.car) | theta_of(e, cross_probe(e, pts, u0)))
+    prefetch(base, cross)
+
+
 @dataclass
 class Held:
     """The model the causes are screened against: the accepted causes' car and logger
@@ -75,6 +100,8 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
     say = progress or (lambda msg: None)
     held = held or baseline_held(base)
     sse0 = float(np.sum(residual(base, held.al) ** 2))
+    if base.pool is not None:
+        _prefetch_probes(base, held)
     out = []
     for e in CATALOGUE:
         # a cause without its model keys or the logged channels it needs is not tried

@@ -55,7 +55,7 @@ def u_scale(effect: Effect) -> np.ndarray:
     return np.array([p.hi - p.lo for p in effect.fitted], float)
 
 
-def _u_probes(effect: Effect, u0: np.ndarray) -> list[np.ndarray]:
+def u_probes(effect: Effect, u0: np.ndarray) -> list[np.ndarray]:
     """Screening points about ``u0``: each component half-way to either range end (the wind:
     +-half its range in each velocity component)."""
     out = []
@@ -201,13 +201,25 @@ def probe_points(base: Baseline, effect: Effect, u0, car_fixed, p0=None,
                  sensor_fixed=None) -> list[Point]:
     """The point ``u0`` and the probes about it (2-parameter causes: one more towards the
     better side of each component, for the cross term)."""
-    scale = u_scale(effect)
     pts = [p0 or car_point(base, effect, u0, car_fixed, sensor_fixed)]
-    pts += [car_point(base, effect, u, car_fixed, sensor_fixed) for u in _u_probes(effect, u0)]
-    if len(scale) == 2:
-        q = quad_model(pts, scale, u0)
-        sg = -np.sign(q[1]) if q is not None else np.ones(2)
-        sg[sg == 0] = 1.0
-        h = np.array([max(abs(p.u[0] - u0[0]) for p in pts), max(abs(p.u[1] - u0[1]) for p in pts)])
-        pts.append(car_point(base, effect, u_clip(effect, u0 + sg * h), car_fixed, sensor_fixed))
+    pts += [car_point(base, effect, u, car_fixed, sensor_fixed) for u in u_probes(effect, u0)]
+    if len(u_scale(effect)) == 2:
+        pts.append(car_point(base, effect, cross_probe(effect, pts, u0), car_fixed, sensor_fixed))
     return pts
+
+
+def probe_overrides(effect: Effect, u0, car_fixed) -> list[dict]:
+    """The car overrides of the probes about ``u0`` that need no earlier result (all but the
+    cross-term probe): what :func:`.residuals.prefetch` can run at once."""
+    return [dict(car_fixed) | theta_of(effect, u) for u in u_probes(effect, u0)]
+
+
+def cross_probe(effect: Effect, pts: list[Point], u0) -> np.ndarray:
+    """A 2-parameter cause's cross-term probe: towards the better side of each component
+    (from the quadratic through ``pts``), as far out as the probes went."""
+    scale = u_scale(effect)
+    q = quad_model(pts, scale, u0)
+    sg = -np.sign(q[1]) if q is not None else np.ones(2)
+    sg[sg == 0] = 1.0
+    h = np.array([max(abs(p.u[0] - u0[0]) for p in pts), max(abs(p.u[1] - u0[1]) for p in pts)])
+    return u_clip(effect, u0 + sg * h)
