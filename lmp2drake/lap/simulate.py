@@ -91,8 +91,8 @@ FLOOR_REF_Z_M = 0.060         # ride-height reference: the floor's underside in 
 # RK3 target accuracy of the lap. With the step cap below, the cap sets almost every step from
 # 1e-1 on (the error control still shortens a step where the set-up is stiff): 54.4k derivative
 # evaluations on the 60 s DOE lap against 71.6k at 3e-2 (issue 19), for a DOE objective change
-# of -0.6 mm mean, 0.5 mm spread and 1.2 mm at most (8 LHS samples and the factors' extremes;
-# bench/bench_integrators.py, docs/performance.md). A fixed 3.33 ms step saves as much on the
+# of -0.8 mm mean, 0.6 mm spread, 2.3 mm at most over 8 LHS samples of the 3 SDS study, and
+# 1.2 mm at most at the factors' extremes (bench/bench_integrators.py, docs/performance.md). A fixed 3.33 ms step saves as much on the
 # nominal car but is 16 mm off on the stiffest corner of the 3 SDS design space.
 LAP_ACCURACY = 1e-1
 # RK3 step cap, as a fraction of the driver's update period: the 100 Hz driver, gearbox and
