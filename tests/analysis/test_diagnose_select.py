@@ -106,9 +106,14 @@ def test_uncertainty_from_the_covariance_matches_the_profile(tmp_path):
     raw sample count would make the covariance's ten times smaller than the profile's)."""
     d = _diagnose(tmp_path, {"tyre_grip": {"tyre.mu_scale": 0.9}}, seed=25)
     g = _winner(d, "tyre_grip")["parameters"]["tyre.mu_scale"]
-    sig_cov, sig_prof = g["uncertainty"], g["uncertainty_profile"]
+    sig_cov, sig_prof = g["uncertainty_statistical"], g["uncertainty_profile"]
     assert 0.5 <= sig_cov / sig_prof <= 2.0, (sig_cov, sig_prof)
     assert d["winners"] == ["tyre_grip"], d["winners"]
+    # the reported uncertainty adds what the truth lap's nuisances (+-0.5 % mass, +-1 % Cd)
+    # shift the fit by: more grip is needed to carry 0.29 % more mass, so the shift is not 0,
+    # and the truth lies within two of the total
+    assert g["uncertainty_nuisance"] > 0.0 and g["uncertainty"] >= sig_cov, g
+    assert abs(g["value"] - 0.9) <= 2.0 * g["uncertainty"], g
 
 
 @pytest.mark.slow

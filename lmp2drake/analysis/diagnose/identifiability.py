@@ -30,7 +30,14 @@ from lmp2drake.analysis.diagnose.fitting import covariance
 from lmp2drake.analysis.diagnose.residuals import FIT_STEP, Baseline, evaluate, prefetch, residual
 from lmp2drake.analysis.diagnose.surface import Point, gn_step, is_wind, theta_of, u_clip, u_of, u_scale
 from lmp2drake.analysis.effects import SEPARATING_CHANNELS, Effect
+from lmp2drake.vehicle.params import load_car
 
+# A (docs/assumptions.d/diagnosis.md): what the model is known not to know about a real car,
+# as uniform half-widths (the model tolerance's "+-0.5 % mass, +-1 % Cd"); each parameter's
+# reported uncertainty adds the shift these cause in the fit (1 sigma = half-width / sqrt 3).
+NUISANCE_HALF_WIDTH = {"chassis.mass_kg": 0.005, "aero.cd_scale": 0.01}
+# the catalogue keys a nuisance is fitted as (then it is not a nuisance of that fit)
+NUISANCE_FITTED_AS = {"chassis.mass_kg": "chassis.added_mass_kg", "aero.cd_scale": "aero.cd_scale"}
 CORRELATION_LIMIT = 0.9     # |correlation| above which two parameters are called a trade-off
 FLAT_FRACTION = 0.25        # a profile within Delta chi2 = 1 over this share of the range is flat
 JOINT_ITERATIONS = 2        # Jacobians of the joint refit
@@ -206,6 +213,44 @@ def _family(base, jm, best: Point, J: np.ndarray, sl: slice, n_eff: int, k: int)
             "delta_chi2_threshold": thr / unit, "roughness_sse": rough, "sse_min": sse_min}
 
 
+def _sigmas(e: Effect, theta: dict, sd_scaled: np.ndarray, scale: np.ndarray) -> dict:
+    """Per-parameter 1-sigma in the cause's own units from scaled-u sigmas (the wind's
+    velocity components as a speed and a direction)."""
+    if is_wind(e):
+        sp = max(theta[e.fitted[0].key], 1e-9)
+        s = float(np.hypot(*(sd_scaled * scale)) / math.sqrt(2.0))
+        return {e.fitted[0].key: s, e.fitted[1].key: math.degrees(s / sp)}
+    return {p.key: float(sd_scaled[i] * scale[i]) for i, p in enumerate(e.fitted)}
+
+
+def nuisance_shifts(base: Baseline, jm: "JointModel", best: Point, J: np.ndarray) -> np.ndarray:
+    """The 1-sigma shift of the fitted (scaled) parameters caused by each nuisance
+    (:data:`NUISANCE_HALF_WIDTH`), one column per nuisance the fit does not itself fit: the
+    lap re-simulated with the nuisance at +1 sigma on top of the best point, and the
+    Gauss-Newton step that re-fits it, -(J^T J)^-1 J^T dr (linear in the nuisance)."""
+    fitted = {p.key for e in jm.effects for p in e.fitted}
+    car_ov, sensor_ov = jm.overrides(best.u)
+    sets = []
+    for key, half in NUISANCE_HALF_WIDTH.items():
+        if NUISANCE_FITTED_AS[key] in fitted:
+            continue
+        cur = dict(base.overrides) | car_ov
+        value = cur.get(key)
+        if value is None:
+            sect, _, field_ = key.partition(".")
+            value = getattr(getattr(load_car(base.car, base.overrides), sect), field_)
+        sets.append(car_ov | {key: float(value) * (1.0 + half / math.sqrt(3.0))})
+    if not sets:
+        return np.zeros((len(best.u), 0))
+    prefetch(base, sets)
+    pinv = np.linalg.pinv(J)
+    cols = []
+    for ov in sets:
+        al, _, _ = evaluate(base, ov, sensor_ov)
+        cols.append(-pinv @ (residual(base, al) - best.r))
+    return np.column_stack(cols)
+
+
 def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
     """The joint refit of ``winners`` (their theta updated in place), the covariance, the
     per-cause correlations, profiles and identifiability. Returns the joint report and the
@@ -224,6 +269,8 @@ def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
     scale = jm.scale()
     cov_s = covariance(J, best.sse, n_eff)
     sd_s = np.sqrt(np.maximum(np.diag(cov_s), 0.0))
+    say("nuisance shifts (mass, drag)")
+    sd_n = np.sqrt(np.sum(nuisance_shifts(base, jm, best, J) ** 2, axis=1))
     for w, th in zip(winners, jm.thetas(best.u)):
         w["theta"] = th
         w["sensor" if w["effect"].target == "sensor" else "car"] = dict(th)
@@ -235,14 +282,13 @@ def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
             corr = block / np.outer(sd, sd)
         entry = {"name": e.name, "parameters": {}, "correlation": [[float(x) for x in r] for r in corr],
                  "identifiable": True}
-        if is_wind(e):
-            sp = max(w["theta"][e.fitted[0].key], 1e-9)
-            s = float(np.hypot(*(sd * scale[sl])) / math.sqrt(2.0))
-            sig = {e.fitted[0].key: s, e.fitted[1].key: math.degrees(s / sp)}
-        else:
-            sig = {p.key: float(sd[i] * scale[sl][i]) for i, p in enumerate(e.fitted)}
+        sig_stat = _sigmas(e, w["theta"], sd, scale[sl])
+        sig_n = _sigmas(e, w["theta"], sd_n[sl], scale[sl])
         for i, p in enumerate(e.fitted):
-            entry["parameters"][p.key] = {"value": w["theta"][p.key], "sigma": sig[p.key]}
+            entry["parameters"][p.key] = {
+                "value": w["theta"][p.key],
+                "sigma": math.hypot(sig_stat[p.key], sig_n[p.key]),
+                "sigma_statistical": sig_stat[p.key], "sigma_nuisance": sig_n[p.key]}
         if e.target == "driver":
             # a nuisance: its covariance is reported, its trade-offs with the fractions
             # are not searched (5 parameters; the car causes are what the report is for)

@@ -190,8 +190,13 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
                 unc = jc[e.name]["parameters"][p.key]["sigma"]
             params[p.key] = {"value": f["theta"][p.key], "uncertainty": unc, "unit": p.unit,
                              "nominal": p.nominal, "range": [p.lo, p.hi]}
-            if win and e.name in jc and "sigma_profile" in jc[e.name]["parameters"][p.key]:
-                params[p.key]["uncertainty_profile"] = jc[e.name]["parameters"][p.key]["sigma_profile"]
+            if win and e.name in jc:
+                jp = jc[e.name]["parameters"][p.key]
+                for src, dst in (("sigma_profile", "uncertainty_profile"),
+                                 ("sigma_statistical", "uncertainty_statistical"),
+                                 ("sigma_nuisance", "uncertainty_nuisance")):
+                    if src in jp:
+                        params[p.key][dst] = jp[src]
         entry = {
             "name": e.name, "target": e.target,
             "mode": {"car": "qss driver, full simulation in the loop",
