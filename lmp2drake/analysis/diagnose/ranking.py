@@ -85,6 +85,21 @@ def fit_candidates(base: Baseline, screened: list[dict], sse0: float, n_eff: int
     return fits
 
 
+# A (docs/assumptions.d/diagnosis.md): a cause is named only when it is big enough to act
+# on: some parameter at least 2 % of its range from nominal (mu 0.012, Cd 0.012, torque
+# 0.8 %, 2 kg, 0.2 m/s of wind, 0.4 % of odometer scale, 12 ms, 0.004 g). A long lap makes a
+# smaller fit statistically significant without making it matter (a 0.015 % odometer scale
+# accepted at p = 9e-4 beside a 9 % engine-power case, the issue-14 table's case 00).
+MIN_RELEVANT_FRACTION = 0.02
+
+
+def relevance(effect: Effect, theta: dict) -> float:
+    """The largest distance of a fitted parameter from nominal, as a share of its range (the
+    wind: its speed over the speed range)."""
+    return max(abs(theta[p.key] - p.nominal) / (p.hi - p.lo)
+               for p in effect.fitted if p.unit != "deg")
+
+
 def fit_driver(base: Baseline, held: Held, sse0: float, n_eff: int, progress=None) -> dict:
     """The driver nuisance (:data:`~lmp2drake.analysis.effects.DRIVER_NUISANCE`) fitted on top
     of the held causes: Gauss-Newton from our driver's fractions and preview (the held
@@ -137,7 +152,9 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             f["sse_prev"] = sse_prev
             f["p_step"] = f_test(sse_prev, f["sse"], f["k"], n_eff - k_prev)
             f["delta_aic_step"] = aic(f["sse"], k_prev + f["k"], n_eff) - aic(sse_prev, k_prev, n_eff)
-            f["significant"] = f["p_step"] < P_SIGNIFICANT and f["delta_aic_step"] < 0.0
+            f["relevance"] = relevance(f["effect"], f["theta"])
+            f["significant"] = (f["p_step"] < P_SIGNIFICANT and f["delta_aic_step"] < 0.0
+                                and f["relevance"] >= MIN_RELEVANT_FRACTION)
         tried += fits
         best = next((f for f in fits if f["significant"]), None)
         if best is None:
