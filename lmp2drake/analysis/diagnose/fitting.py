@@ -15,7 +15,6 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from lmp2drake.analysis.diagnose.residuals import (
-    CORRELATION_M,
     FIT_ITERATIONS,
     FIT_STEP,
     FIT_TOL,

@@ -37,7 +37,7 @@ from lmp2drake.analysis.diagnose.residuals import (
 )
 from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen
 from lmp2drake.analysis.diagnose.surface import Point, u_of
-from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, effect_available
+from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect
 
 
 def f_test(sse0: float, sse1: float, k: int, n_eff: int) -> float:
