@@ -130,12 +130,15 @@ def delta_chi2(sse: float, sse_min: float, n_eff: int, k: int) -> float:
 
 
 def _profile_1d(base, jm, best: Point, i: int, sigma_u: float, n_eff: int, k: int) -> dict:
-    """Profile of scaled parameter ``i`` at +-1 covariance sigma: a parabola through the
-    three SSEs gives the profile's 1-sigma (Delta chi2 = 1)."""
+    """Profile of scaled parameter ``i`` at +-1, 2 and 3 covariance sigma: the least-squares
+    parabola through the optimum and those six gives the profile's 1-sigma (Delta chi2 = 1).
+    At +-1 sigma alone the simulated lap's roughness (a few SSE units: the driver's discrete
+    choices) is as large as Delta chi2 = 1 and set the profile's sigma anywhere from a half
+    to twice the covariance's; farther out the curvature dominates it."""
     scale = jm.scale()
     pts = []
     us = []
-    for sg in (-1.0, 1.0):
+    for sg in (-3.0, -2.0, -1.0, 1.0, 2.0, 3.0):
         u = best.u.copy()
         u[i] += sg * sigma_u * scale[i]
         us.append(jm.clip(u))
@@ -295,10 +298,6 @@ def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
             entry["nuisance"] = True
         elif len(e.fitted) == 1:
             prof = _profile_1d(base, jm, best, sl.start, float(sd[0]), n_eff, k)
-            if not prof["sigma_profile"] < 3.0 * float(sd[0]) * scale[sl][0]:
-                # at +-1 sigma the simulation's roughness can hide the curvature (drag in
-                # the grip + drag case: Delta chi2 <= 0 at +-0.0032); look again at +-3 sigma
-                prof = _profile_1d(base, jm, best, sl.start, 3.0 * float(sd[0]), n_eff, k)
             entry["parameters"][e.fitted[0].key].update(prof)
             if prof["sigma_profile"] > FLAT_FRACTION * (e.fitted[0].hi - e.fitted[0].lo):
                 entry["identifiable"] = False
