@@ -245,7 +245,7 @@ def test_screening_does_not_try_an_unavailable_cause(zw, monkeypatch):
                         lambda base, e, th, log, s: tried.append(e.name) or (None, None))
     monkeypatch.setattr(screening, "lstsq_step", lambda J, r, e, th: ({}, 0.0))
     df = kinematic_lap(zw).drop(columns=["ax_mps2", "ay_mps2"])
-    base = SimpleNamespace(measured=df, al=None, sim_log=None)
+    base = SimpleNamespace(measured=df, al=None, sim_log=None, pool=None)
     screening.screen(base)
     skipped = {e.name for e in CATALOGUE} - set(tried)
     assert skipped == {"tyre_asymmetry", "tyre_balance", "accelerometer_bias"}
