@@ -37,7 +37,7 @@ from lmp2drake.analysis.diagnose.residuals import (
 )
 from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen
 from lmp2drake.analysis.diagnose.surface import Point, u_of
-from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, effect_available
+from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect
 
 
 def f_test(sse0: float, sse1: float, k: int, n_eff: int) -> float:
@@ -83,6 +83,21 @@ def fit_candidates(base: Baseline, screened: list[dict], sse0: float, n_eff: int
         fits.append(_scored(f, e, sse0, n_eff))
     fits.sort(key=lambda f: f["sse"])
     return fits
+
+
+# A (docs/assumptions.d/diagnosis.md): a cause is named only when it is big enough to act
+# on: some parameter at least 2 % of its range from nominal (mu 0.012, Cd 0.012, torque
+# 0.8 %, 2 kg, 0.2 m/s of wind, 0.4 % of odometer scale, 12 ms, 0.004 g). A long lap makes a
+# smaller fit statistically significant without making it matter (a 0.015 % odometer scale
+# accepted at p = 9e-4 beside a 9 % engine-power case, the issue-14 table's case 00).
+MIN_RELEVANT_FRACTION = 0.02
+
+
+def relevance(effect: Effect, theta: dict) -> float:
+    """The largest distance of a fitted parameter from nominal, as a share of its range (the
+    wind: its speed over the speed range)."""
+    return max(abs(theta[p.key] - p.nominal) / (p.hi - p.lo)
+               for p in effect.fitted if p.unit != "deg")
 
 
 def fit_driver(base: Baseline, held: Held, sse0: float, n_eff: int, progress=None) -> dict:
@@ -137,7 +152,9 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             f["sse_prev"] = sse_prev
             f["p_step"] = f_test(sse_prev, f["sse"], f["k"], n_eff - k_prev)
             f["delta_aic_step"] = aic(f["sse"], k_prev + f["k"], n_eff) - aic(sse_prev, k_prev, n_eff)
-            f["significant"] = f["p_step"] < P_SIGNIFICANT and f["delta_aic_step"] < 0.0
+            f["relevance"] = relevance(f["effect"], f["theta"])
+            f["significant"] = (f["p_step"] < P_SIGNIFICANT and f["delta_aic_step"] < 0.0
+                                and f["relevance"] >= MIN_RELEVANT_FRACTION)
         tried += fits
         best = next((f for f in fits if f["significant"]), None)
         if best is None:
@@ -190,8 +207,13 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
                 unc = jc[e.name]["parameters"][p.key]["sigma"]
             params[p.key] = {"value": f["theta"][p.key], "uncertainty": unc, "unit": p.unit,
                              "nominal": p.nominal, "range": [p.lo, p.hi]}
-            if win and e.name in jc and "sigma_profile" in jc[e.name]["parameters"][p.key]:
-                params[p.key]["uncertainty_profile"] = jc[e.name]["parameters"][p.key]["sigma_profile"]
+            if win and e.name in jc:
+                jp = jc[e.name]["parameters"][p.key]
+                for src, dst in (("sigma_profile", "uncertainty_profile"),
+                                 ("sigma_statistical", "uncertainty_statistical"),
+                                 ("sigma_nuisance", "uncertainty_nuisance")):
+                    if src in jp:
+                        params[p.key][dst] = jp[src]
         entry = {
             "name": e.name, "target": e.target,
             "mode": {"car": "qss driver, full simulation in the loop",
