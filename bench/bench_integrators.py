@@ -72,6 +72,8 @@ def doe_price(names: list[str], n: int, study_path: str, track, extremes: bool =
     from lmp2drake.doe.runner import run_outputs
 
     study = load_study(study_path)
+    track = load_track(study.track)
+    unit = "ms" if study.objective == "lap_time_s" else "mm"
     _, x = lhs_samples(study)
     idx = np.linspace(0, len(x) - 1, n).astype(int)
     if extremes:   # every factor at its low end, at nominal, at its high end
@@ -94,14 +96,15 @@ def doe_price(names: list[str], n: int, study_path: str, track, extremes: bool =
             finally:
                 lap_simulate.make_simulator = orig
                 lap_simulate.clear_diagram_cache()
-            out = run_outputs(r.log, car, sc.duration_s) if r.status == "ok" else {}
+            out = (run_outputs(r.log, car, sc.duration_s, objective=study.objective,
+                               track=track) if r.status == "ok" else {})
             obj[m].append(out.get("objective", float("nan")))
         print(f"  sample {i}: " + ", ".join(f"{obj[m][-1]:.4f}" for m in names), flush=True)
     ref = np.asarray(obj[names[0]])
-    print(f"\n{study.name}: {n} LHS samples, {study.duration_s:g} s; objective spread across "
-          f"them (std) {np.std(ref) * 1e3:.0f} mm, range {np.ptp(ref) * 1e3:.0f} mm")
-    print(f"{'set-up':34} {'cpu s/run':>9} {'mean off mm':>11} {'std off mm':>10} "
-          f"{'max |off| mm':>12} {'rank corr':>9}")
+    print(f"\n{study.name}: {n} samples, objective {study.objective}; its spread across "
+          f"them (std) {np.std(ref) * 1e3:.0f} {unit}, range {np.ptp(ref) * 1e3:.0f} {unit}")
+    print(f"{'set-up':34} {'cpu s/run':>9} {'mean off ' + unit:>11} {'std off ' + unit:>10} "
+          f"{'max |off| ' + unit:>12} {'rank corr':>9}")
     from scipy.stats import spearmanr
     for m in names:
         o = np.asarray(obj[m])
