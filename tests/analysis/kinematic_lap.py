@@ -15,16 +15,23 @@ import pymap3d
 from lmp2drake.core.units import GRAVITY
 
 
-def kinematic_lap(track, *, reverse: bool = False, laps: float = 1.0, rate_hz: float = 20.0,
-                  odometer_scale: float = 1.0, gps: bool = True) -> pd.DataFrame:
-    """Our SI channels of ``laps`` laps of ``track`` from the line; ``odometer_scale``
-    multiplies the logged distance (a miscalibrated odometer); ``gps=False`` drops the fixes."""
+def kinematic_speed(track) -> tuple[np.ndarray, np.ndarray]:
+    """(s on a 1 m grid, speed m/s): 1.4 g of lateral acceleration on the track's curvature,
+    15-52 m/s, smoothed over 61 m around the lap (a plausible, driver-free speed trace)."""
     L = track.length
     s_grid = np.arange(0.0, L, 1.0)
     k = np.abs(track.interp(s_grid).curvature)
     v_track = np.clip(np.sqrt(1.4 * GRAVITY / np.maximum(k, 1e-6)), 15.0, 52.0)
     w = np.ones(61) / 61.0
-    v_track = np.convolve(np.r_[v_track[-30:], v_track, v_track[:30]], w, mode="valid")
+    return s_grid, np.convolve(np.r_[v_track[-30:], v_track, v_track[:30]], w, mode="valid")
+
+
+def kinematic_lap(track, *, reverse: bool = False, laps: float = 1.0, rate_hz: float = 20.0,
+                  odometer_scale: float = 1.0, gps: bool = True) -> pd.DataFrame:
+    """Our SI channels of ``laps`` laps of ``track`` from the line; ``odometer_scale``
+    multiplies the logged distance (a miscalibrated odometer); ``gps=False`` drops the fixes."""
+    L = track.length
+    s_grid, v_track = kinematic_speed(track)
     d = np.arange(0.0, L * laps, 0.05)                       # distance driven (m)
     s = np.mod(L - d, L) if reverse else np.mod(d, L)
     v = np.interp(s, s_grid, v_track, period=L)

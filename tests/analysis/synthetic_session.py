@@ -14,17 +14,15 @@ import pymap3d
 
 from lmp2drake.core.units import GRAVITY
 
+from kinematic_lap import kinematic_speed
+
 FACTORS = (1.00, 1.03, 0.98)
 
 
 def session(track, rate_hz: float = 20.0):
     """(frame of our SI channels, crossing times (s)) of the session on ``track``."""
     L = track.length
-    s_grid = np.arange(0.0, L, 1.0)
-    k = np.abs(track.interp(s_grid).curvature)
-    v_track = np.clip(np.sqrt(1.4 * GRAVITY / np.maximum(k, 1e-6)), 15.0, 52.0)
-    w = np.ones(61) / 61.0
-    v_track = np.convolve(np.r_[v_track[-30:], v_track, v_track[:30]], w, mode="valid")
+    s_grid, v_track = kinematic_speed(track)
 
     def v_of(s, lap_factor):
         return np.interp(np.mod(s, L), s_grid, v_track, period=L) * lap_factor
