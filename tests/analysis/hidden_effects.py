@@ -16,9 +16,10 @@ LAP_S = 25.0          # a short lap: start line, turn 1, the hairpin and the cli
 LAP_S_BY_EFFECT = {"downforce": 62.0}
 
 
-def draw_magnitude(name: str, rng) -> dict[str, float]:
-    """A magnitude per fitted key from the effect's range, at least 40 % of the way from
-    nominal to the range end (smaller ones hide under the nuisances; docs/diagnosis.md)."""
+def draw_magnitude(name: str, rng, share: tuple[float, float] = (0.4, 0.9)) -> dict[str, float]:
+    """A magnitude per fitted key from the effect's range, ``share`` of the way from nominal
+    to a range end (default at least 40 %: smaller ones hide under the nuisances;
+    docs/diagnosis.md)."""
     e = get_effect(name)
     out = {}
     for p in e.fitted:
@@ -26,7 +27,7 @@ def draw_magnitude(name: str, rng) -> dict[str, float]:
         end = p.hi if side > 0 else p.lo
         if end == p.nominal:
             end = p.lo if side > 0 else p.hi
-        out[p.key] = float(p.nominal + rng.uniform(0.4, 0.9) * (end - p.nominal))
+        out[p.key] = float(p.nominal + rng.uniform(*share) * (end - p.nominal))
     return out
 
 
@@ -78,15 +79,7 @@ DRAWN_CAUSES = ("track_grade", "tyre_grip", "tyre_asymmetry", "tyre_longitudinal
 def _masked_magnitude(name: str, rng) -> dict[str, float]:
     """A smaller magnitude (20-35 % of the way to a range end): the masked cause of a
     multi-cause case, hidden behind the bigger ones."""
-    e = get_effect(name)
-    out = {}
-    for p in e.fitted:
-        side = rng.choice([-1.0, 1.0])
-        end = p.hi if side > 0 else p.lo
-        if end == p.nominal:
-            end = p.lo if side > 0 else p.hi
-        out[p.key] = float(p.nominal + rng.uniform(0.2, 0.35) * (end - p.nominal))
-    return out
+    return draw_magnitude(name, rng, (0.2, 0.35))
 
 
 def _expected_causes(causes: dict) -> str:
