@@ -40,7 +40,12 @@ N_DEFAULT = 20
 OUT_DEFAULT = ROOT / "studies" / "results" / "diagnosis_table"
 MAGNITUDE_TOL = 0.25    # of the deviation from nominal (the in-model tests' criterion)
 NAMED_VERDICTS = ("explained", "partially_explained")
-ALLOWED_FOR = {"rear_grip": {"tyre_balance"}}   # the catalogue name of an out-of-catalogue case
+# The catalogue names of out-of-catalogue cases. The other bundled tyre set differs from
+# Table 3.5's only by its offsets (A8-A13, C11-C17 zeroed: Sh = Sv = 0), and a lateral force
+# offset added to every tyre's Sv is what `tyre_asymmetry` is (tyres.sets.PacejkaTyreSet),
+# so that name is right for it (added in session 6, after session 5's table had scored it a
+# false attribution; docs/diagnosis.md gives both scores).
+ALLOWED_FOR = {"rear_grip": {"tyre_balance"}, "tyre_set": {"tyre_asymmetry"}}
 
 
 def _named(d: dict) -> list[dict]:
@@ -99,11 +104,20 @@ def run_case(case: dict, track) -> dict:
                                      "parameters": c["parameters"],
                                      "winner": c["evidence"]["winner"],
                                      "p_value": c["evidence"]["p_value"],
-                                     "sse_drop_pct": c["evidence"]["sse_drop_pct"]}
+                                     "sse_drop_pct": c["evidence"]["sse_drop_pct"],
+                                     "step": c["evidence"].get("step"),
+                                     "delta_aic": c["evidence"].get("delta_aic"),
+                                     "tested_on": c["evidence"].get("tested_on")}
                                     for c in d.get("causes", [])],
                          "gain_pct": d.get("gain_pct"), "rms_before": d.get("rms_before"),
                          "rms_after": d.get("rms_after"),
-                         "simulations": d.get("simulations")}}
+                         "simulations": d.get("simulations"),
+                         # what the forward selection saw: each step's gate and screening
+                         "driver_gate": d.get("driver_gate"),
+                         "screening_steps": [[{"name": c["name"],
+                                               "predicted_sse_drop": c["predicted_sse_drop"]}
+                                              for c in step]
+                                             for step in d.get("screening_steps") or []]}}
     return rec
 
 
@@ -188,6 +202,8 @@ def main(argv=None) -> int:
     ap.add_argument("--shard", default="0/1",
                     help="K/N: run only the cases whose index is K mod N (N processes share "
                          "one folder; each case is written by one of them)")
+    ap.add_argument("--cases", default=None,
+                    help="comma-separated case numbers (e.g. 01,02,10): run only these")
     a = ap.parse_args(argv)
     a.out = a.out or OUT_DEFAULT / "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in a.label)
     if a.n < 1:
@@ -212,6 +228,14 @@ def main(argv=None) -> int:
     (a.out / "cases.json").write_text(json.dumps(cases, indent=1))
     track = load_track("zwartkops")
     mine = [c for i, c in enumerate(cases) if i % shard_n == shard_k]
+    if a.cases:
+        try:
+            want = {int(x) for x in a.cases.split(",")}
+        except ValueError:
+            print(f"diagnosis_table: --cases: expected numbers like 01,02,10, found {a.cases!r}",
+                  file=sys.stderr)
+            return 2
+        mine = [c for c in mine if int(c["id"].split("-")[0]) in want]
     bar = tqdm(mine, desc="diagnosis cases", unit="case", file=sys.stderr)
     for case in bar:
         f = cases_dir / f"{case['id']}.json"

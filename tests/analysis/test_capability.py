@@ -189,3 +189,53 @@ def test_a_fitted_driver_with_no_car_cause_standing_is_the_driver_verdict():
     unseen = {"name": "tyre_asymmetry", "target": "car", "features": fs}
     v = cap.driver_verdict(fs, fb, [drv, unseen], reference_features=fs)
     assert not v["driver_explains"] and v["car_causes_standing"] == ["tyre_asymmetry"], v
+
+
+def _gate_base(monkeypatch, baseline_log):
+    """A stand-in baseline for :func:`cap.driver_gate`: logs are their own exports."""
+    from lmp2drake.analysis.diagnose import residuals
+
+    s = np.arange(0.0, 3000.0, 1.0)
+    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0),
+                         length=3000.0)
+    monkeypatch.setattr(residuals, "export_model", lambda base, log, sensor: log)
+    monkeypatch.setattr(cap, "_geometry", lambda base: {"wheelbase_m": L, "steering_ratio": RATIO})
+    return SimpleNamespace(model=baseline_log, sim_log=baseline_log, track=tr, car="lmp2-2sds")
+
+
+def test_the_driver_gate_judges_the_responses_against_the_baseline(monkeypatch):
+    """Issue-14 table case 01 (mass + grade): once a car cause is held whose lap matches the
+    measured car's responses, a gate judged against the held model would open and let the
+    driver's fractions take what is left. Judged against the baseline it stays shut: the
+    measured car (50 % more understeer steering) is a car change. The cautious driver on the
+    baseline car opens it at every step."""
+    base = _gate_base(monkeypatch, _sweep(15.0, K))
+    car_changed = _sweep(13.5, 1.5 * K)
+    held = SimpleNamespace(names=("mass",), sim_log=_sweep(15.0, 1.5 * K), sensor={})
+    g = cap.driver_gate(base, car_changed)
+    first = g(SimpleNamespace(names=(), sim_log=base.sim_log, sensor={}))
+    later = g(held)
+    assert not first["suspected"] and "steering_left" in first["responses_changed"], first
+    assert not later["suspected"] and later["responses_against"] == "baseline", later
+    assert later["choices_differ_from_held"], later       # the held model's choices do differ
+    # what the held-model gate would have said: the responses match, so it would open
+    old = cap.driver_suspected(cap.capability_features(car_changed, base.track,
+                                                       wheelbase_m=L, steering_ratio=RATIO),
+                               cap.capability_features(held.sim_log, base.track,
+                                                       wheelbase_m=L, steering_ratio=RATIO))
+    assert old["suspected"], old
+    cautious = cap.driver_gate(base, _sweep(13.5, K))
+    assert cautious(SimpleNamespace(names=(), sim_log=base.sim_log, sensor={}))["suspected"]
+    assert cautious(held)["suspected"]
+
+
+def test_a_driver_fit_must_move_the_drivers_choices(monkeypatch):
+    """A fitted driver whose lap uses the same envelope, brake points and apex speeds as the
+    held model's has fitted roughness, not a driver: ``moved`` False; one at 90 % of the peak
+    ay (1.5 % is the tolerance) moved them."""
+    base = _gate_base(monkeypatch, _sweep(15.0, K))
+    held = SimpleNamespace(names=(), sim_log=_sweep(15.0, K), sensor={})
+    same = cap.driver_choices_moved(base, held, _sweep(15.0 * 1.005, K))
+    assert not same["moved"] and same["capability_used_vs_held"] == pytest.approx(1.005, abs=0.002)
+    slower = cap.driver_choices_moved(base, held, _sweep(13.5, K))
+    assert slower["moved"] and slower["capability_used_vs_held"] == pytest.approx(0.9, abs=0.01)

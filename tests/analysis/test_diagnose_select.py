@@ -11,6 +11,8 @@ import time
 
 import pytest
 
+from lmp2drake.analysis.effects import get_effect
+
 from lmp2drake.analysis.diagnose import diagnose
 from lmp2drake.analysis.diagnose.residuals import P_SIGNIFICANT
 from lmp2drake.analysis.logs.motec import read_motec_csv
@@ -131,10 +133,16 @@ def test_rear_only_grip_is_tyre_balance(tmp_path):
 @pytest.mark.slow
 def test_other_tyre_construction_is_not_explained(tmp_path):
     """Truth: the car on Table 3.5's tyre without its offsets (the bundled
-    `modified-with-offsets-removed`), a tyre the catalogue has no cause for. Correct answer:
-    anything but `explained` (issue 14: it was called explained while speed got 25 % and ax
-    64 % worse)."""
+    `modified-with-offsets-removed`). Correct answer: anything but `explained` (issue 14: it
+    was called explained by tyre_longitudinal, engine_power and downforce while speed got
+    25 % and ax 64 % worse), unless the only car cause named is `tyre_asymmetry`: the two
+    files differ only in their Sh/Sv offsets (A8-A13, C11-C17), and an Sv offset on every
+    tyre is what that cause is (studies/diagnosis_table.ALLOWED_FOR, session 6). No channel
+    may be made worse either way."""
     d = _diagnose(tmp_path, {}, seed=29,
                   extra={"tyre.property_file": "modified-with-offsets-removed"})
-    assert d["verdict"] != "explained", (d["verdict"], d.get("why"))
+    car = [n for n in d["winners"] if get_effect(n).target == "car"]
+    if d["verdict"] == "explained":
+        assert car == ["tyre_asymmetry"], (d["winners"], d.get("why"))
+    assert not d.get("worse_channels"), d.get("worse_channels")
     print("why:", d.get("why"), "signatures:", d.get("residual_structure", {}).get("signatures"))

@@ -624,24 +624,62 @@ def _geometry(base) -> dict:
 
 def driver_gate(base, measured: pd.DataFrame):
     """The gate of the driver nuisance (issue 14 item 3): a function of the forward
-    selection's held model (``held``: its simulated log and logger overrides) that says
-    ``suspected`` when the measured car's responses (:data:`RESPONSES`: steering for an ay,
-    ax for a brake pressure, ax for a throttle) match the held model's - none differs, at
-    least one available - while the driver's choices do not (:func:`choices_differ`). A car
-    cause changes a response; a driver changes only the choices, so only
-    then may the driver's fractions take part of the lap. No simulation: the held model's
-    lap is the forward selection's own."""
+    selection's held model (``held``) that says ``suspected`` when the measured car's
+    responses (:data:`RESPONSES`: steering for an ay, ax for a brake pressure, ax for a
+    throttle) match the *baseline's* - none differs, at least one available - while the
+    driver's choices do not (:func:`choices_differ`). A car cause changes a response; a
+    driver changes only the choices, so only then may the driver's fractions take part of
+    the lap.
+
+    The responses are judged against the baseline, once, not against the held model: a
+    held car cause that moves a response towards the measured car (added mass: braking
+    and drive) would otherwise open the gate for the driver to take what the held cause
+    left (the issue-14 table's case 01, mass + grade, named mass, driver and downforce).
+    The choices are judged against the held model's lap (what is left for a driver to
+    explain). No simulation: both laps are the forward selection's own."""
     from lmp2drake.analysis.diagnose.residuals import export_model
 
     if any(c not in measured or c not in base.model for c in NEEDED):
         return lambda held: {"suspected": False, "reason": "channels missing"}
     kw = _geometry(base)
     fm = capability_features(measured, base.track, **kw)
+    at_baseline = driver_suspected(fm, capability_features(export_model(base, base.sim_log, {}),
+                                                           base.track, **kw))
 
     def gate(held) -> dict:
+        if not held.names:
+            return dict(at_baseline, responses_against="baseline")
         fh = capability_features(export_model(base, held.sim_log, held.sensor), base.track, **kw)
-        return driver_suspected(fm, fh)
+        now = driver_suspected(fm, fh)
+        out = dict(at_baseline, responses_against="baseline",
+                   choices_differ_from_held=now["choices_differ"],
+                   capability_used_vs_model=now["capability_used_vs_model"],
+                   brake_point_shift_m=now["brake_point_shift_m"],
+                   apex_speed_diff_mps=now["apex_speed_diff_mps"])
+        out["suspected"] = bool(at_baseline["responses_available"]
+                                and not at_baseline["responses_changed"]
+                                and now["choices_differ"])
+        return out
     return gate
+
+
+def driver_choices_moved(base, held, fitted_log: pd.DataFrame) -> dict:
+    """Whether a fitted driver nuisance moves our driver's own choices (:func:`choices_differ`
+    of the fitted driver's lap against the held model's lap: the envelope used, the brake
+    points, the apex speeds). A driver fit that wins on the SSE without moving any choice
+    beyond its tolerance has fitted the lap's roughness, or a car cause's transient, not a
+    driver (the issue-14 table's case 02, rear grip x0.938: the fractions moved 1-2 % and
+    took the lap before ``tyre_balance``)."""
+    from lmp2drake.analysis.diagnose.residuals import export_model
+
+    kw = _geometry(base)
+    ff = capability_features(export_model(base, fitted_log, held.sensor), base.track, **kw)
+    fh = capability_features(export_model(base, held.sim_log, held.sensor), base.track, **kw)
+    cmp = compare_capability(ff, fh)
+    return {"moved": choices_differ(cmp),
+            "capability_used_vs_held": cmp["mean_capability_used_vs_baseline"],
+            "brake_point_shift_m": cmp["mean_brake_point_shift_m"],
+            "apex_speed_diff_mps": cmp["mean_abs_apex_speed_diff_mps"]}
 
 
 def driver_suspected(measured_features: dict, model_features: dict) -> dict:
@@ -652,7 +690,8 @@ def driver_suspected(measured_features: dict, model_features: dict) -> dict:
     avail = [k for k, r in resp.items() if r.get("available")]
     changed = [k for k in avail if resp[k]["differs"]]
     used, shift = cmp["mean_capability_used_vs_baseline"], cmp["mean_brake_point_shift_m"]
-    return {"suspected": bool(avail and not changed and choices_differ(cmp)),
+    differ = choices_differ(cmp)
+    return {"suspected": bool(avail and not changed and differ), "choices_differ": differ,
             "responses_available": avail, "responses_changed": changed,
             "z": {k: float(resp[k]["z"]) for k in avail},
             "capability_used_vs_model": used, "brake_point_shift_m": shift,

@@ -169,7 +169,8 @@ def sensor_search(base: Baseline, effect: Effect, sim_log, fixed_sensor=None) ->
 
 def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
                car_fixed: Mapping[str, float] | None = None, points=None,
-               sensor_fixed: Mapping[str, float] | None = None, starts=()) -> dict:
+               sensor_fixed: Mapping[str, float] | None = None, starts=(),
+               iterations: int = FIT_ITERATIONS) -> dict:
     """Fit ``effect`` with the simulation in the loop (sensor causes on re-exports), on top of
     the held causes (``car_fixed`` car overrides, ``sensor_fixed`` logger overrides).
 
@@ -178,7 +179,7 @@ def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
     same held causes), the screening estimate ``theta0`` and the other ``starts`` (thetas:
     the screening's Gauss-Newton step on the residual vectors), each start simulated once
     unless it lies within :data:`FIT_STEP` of a point already simulated;
-    :data:`FIT_ITERATIONS` Jacobians at most. The uncertainty here is the cheap one
+    ``iterations`` Jacobians at most (default :data:`FIT_ITERATIONS`). The uncertainty here is the cheap one
     (the fit's last Jacobian); the winners get theirs from :mod:`.identifiability`."""
     car_fixed = dict(car_fixed or {})
     sensor_fixed = dict(sensor_fixed or {})
@@ -214,7 +215,7 @@ def fit_effect(base: Baseline, effect: Effect, theta0: Mapping[str, float],
             u = u_of(effect, th)
             if all(float(np.linalg.norm((u - p.u) / sc)) > FIT_STEP for p in points):
                 points.append(car_point(base, effect, u, car_fixed, sensor_fixed))
-        pbest, Jd, points = fit_car(base, effect, points, car_fixed, FIT_ITERATIONS, sensor_fixed)
+        pbest, Jd, points = fit_car(base, effect, points, car_fixed, iterations, sensor_fixed)
         history = [(theta_of(effect, p.u), p.sse) for p in points]
         theta = theta_of(effect, pbest.u)
         best = (pbest.sse, theta, pbest.al, pbest.log)

@@ -57,7 +57,11 @@ from typing import Mapping
 import pandas as pd
 
 from lmp2drake.analysis.correlate import check_measured
-from lmp2drake.analysis.diagnose.capability import driver_gate, driver_section
+from lmp2drake.analysis.diagnose.capability import (
+    driver_choices_moved,
+    driver_gate,
+    driver_section,
+)
 from lmp2drake.analysis.diagnose.inputs import check_inputs
 from lmp2drake.analysis.diagnose.outputs import error_summary, write_outputs
 from lmp2drake.analysis.diagnose.parallel import SimPool, default_workers
@@ -107,7 +111,9 @@ def _diagnose(measured, car, track, overrides, out_dir, progress, pool) -> dict:
     winners, al_after, sim_after = [], base.al, base.sim_log
     if disc:
         winners, fits, screenings, gates = forward_select(base, sse0, n_eff, say,
-                                                          driver_gate=driver_gate(base, measured))
+                                                          driver_gate=driver_gate(base, measured),
+                                                          driver_check=lambda held, log:
+                                                          driver_choices_moved(base, held, log))
         result["driver_gate"] = gates
         result["screening"] = screenings[0]
         result["screening_steps"] = screenings

@@ -110,12 +110,20 @@ def fit_driver(base: Baseline, held: Held, sse0: float, n_eff: int, progress=Non
     theta0 = {p.key: p.nominal for p in e.fitted}
     r0 = residual(base, held.al)
     p0 = Point(u_of(e, theta0), r0, float(r0 @ r0), held.al, held.sim_log)
-    f = fit_effect(base, e, theta0, points=[p0], car_fixed=held.car, sensor_fixed=held.sensor)
+    f = fit_effect(base, e, theta0, points=[p0], car_fixed=held.car, sensor_fixed=held.sensor,
+                   iterations=DRIVER_FIT_ITERATIONS)
     return _scored(f, e, sse0, n_eff)
 
 
+# A (docs/assumptions.d/diagnosis.md): the driver's five parameters start at our driver,
+# often 0.4 of their range (scaled units) from the truth; three Jacobians (the car causes'
+# FIT_ITERATIONS) left the table's other driver (case 10) at corner_right 0.934 for 0.908,
+# and the rest of its lap to two car causes.
+DRIVER_FIT_ITERATIONS = 6
+
+
 def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
-                   driver_gate=None) -> tuple[list, list, list, list]:
+                   driver_gate=None, driver_check=None) -> tuple[list, list, list, list]:
     """(winners, every fit tried, screenings, driver gates) by forward selection with
     re-screening: screen every cause against the current model, fit the best, accept it
     only when it is significant itself (F-test of the extended model against the previous one at
@@ -128,7 +136,10 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     ``suspected`` (the measured car's responses match the held model's, the driver's choices
     do not), the driver nuisance (:func:`fit_driver`) is fitted beside the screened causes
     of that step and competes with them on the same test; once held it is not fitted again.
-    Each step's gate is returned (``driver gates``, with the step and the held causes)."""
+    ``driver_check(held, fitted_log) -> dict`` (:func:`.capability.driver_choices_moved`):
+    a driver fit may be accepted only when it ``moved`` our driver's own choices beyond
+    their tolerance. Each step's gate is returned (``driver gates``, with the step, the held
+    causes and the check of the fit)."""
     say = progress or (lambda msg: None)
     held = baseline_held(base)
     sse_prev, k_prev = sse0, 0
@@ -144,7 +155,11 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             gate = driver_gate(held)
             gates.append(dict(gate, step=step + 1, held=list(held.names)))
             if gate.get("suspected"):
-                fits.append(fit_driver(base, held, sse0, n_eff, say))
+                fd = fit_driver(base, held, sse0, n_eff, say)
+                if driver_check is not None:
+                    fd["choices_moved"] = driver_check(held, fd["sim_log"])
+                    gates[-1]["fit_moved_choices"] = fd["choices_moved"]
+                fits.append(fd)
                 fits.sort(key=lambda f: f["sse"])
         for f in fits:
             f["step"] = step + 1
@@ -154,7 +169,8 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             f["delta_aic_step"] = aic(f["sse"], k_prev + f["k"], n_eff) - aic(sse_prev, k_prev, n_eff)
             f["relevance"] = relevance(f["effect"], f["theta"])
             f["significant"] = (f["p_step"] < P_SIGNIFICANT and f["delta_aic_step"] < 0.0
-                                and f["relevance"] >= MIN_RELEVANT_FRACTION)
+                                and f["relevance"] >= MIN_RELEVANT_FRACTION
+                                and f.get("choices_moved", {}).get("moved", True))
         tried += fits
         best = next((f for f in fits if f["significant"]), None)
         if best is None:
