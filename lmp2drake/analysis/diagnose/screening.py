@@ -53,7 +53,8 @@ def _screen_car(base: Baseline, effect: Effect, held: "Held") -> tuple[dict, flo
     # than the other; the drop seen at a probe is a sure lower bound, so the prediction is
     # capped at twice it.
     seen = p0.sse - bestp.sse
-    return theta_of(effect, u1), min(p0.sse - max(f1, 0.0), 2.0 * max(seen, 0.0)), pts
+    quad = p0.sse - max(f1, 0.0)
+    return theta_of(effect, u1), min(quad, 2.0 * max(seen, 0.0)), pts, quad, seen
 
 
 def _prefetch_probes(base: Baseline, held: "Held") -> None:
@@ -113,7 +114,7 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
         try:
             if e.target == "car":
                 say(f"screening {e.name}")
-                theta, pred, pts = _screen_car(base, e, held)
+                theta, pred, pts, quad, seen = _screen_car(base, e, held)
                 # the fit's second start: the Gauss-Newton step on the probes' residual
                 # vectors (surface.gn_start; the SSE surface can point the wrong side)
                 if pts:
@@ -128,7 +129,43 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
             out.append({"name": e.name, "predicted_sse_drop": 0.0, "theta": theta0,
                         "error": str(exc)})
             continue
-        out.append({"name": e.name, "predicted_sse_drop": pred, "theta": theta, "points": pts,
-                    "start_gn": start})
+        row = {"name": e.name, "predicted_sse_drop": pred, "theta": theta, "points": pts,
+               "start_gn": start}
+        if e.target == "car":
+            row["quadratic_drop"], row["seen_drop"] = quad, seen
+        out.append(row)
+    _verify_between_probes(base, held, out, say)
     out.sort(key=lambda c: -c["predicted_sse_drop"])
     return out
+
+
+#: A (docs/assumptions.d/diagnosis.md): a car cause whose probes are both worse than
+#: nominal but whose quadratic puts a drop between them of at least this share of the best
+#: prediction gets one more simulation there (see :func:`_verify_between_probes`).
+VERIFY_SHARE = 0.2
+
+
+def _verify_between_probes(base: Baseline, held: "Held", rows: list[dict], say) -> None:
+    """One simulation at the quadratic's minimum for each car cause whose probes (half-way
+    to the range ends) both overshoot: a small true magnitude with a steep response on each
+    side (rear grip x0.938 against probes at 0.9 and 1.1, the issue-14 table's case 02) has
+    no probe better than nominal, so the drop-seen cap gave it no credit and it was never
+    fitted. The simulated drop there replaces the cap (the point joins the fit's start
+    points); causes the quadratic gives less than :data:`VERIFY_SHARE` of the best
+    prediction are left as they are."""
+    best = max((r["predicted_sse_drop"] for r in rows), default=0.0)
+    todo = sorted((r for r in rows if r.get("seen_drop") is not None and r["seen_drop"] <= 0.0
+                   and r["quadratic_drop"] > 0.0), key=lambda r: -r["quadratic_drop"])
+    # with nothing credited at all, the two the quadratic likes best
+    todo = [r for r in todo if r["quadratic_drop"] >= VERIFY_SHARE * best] if best > 0 else todo[:2]
+    if not todo:
+        return
+    prefetch(base, [dict(held.car) | r["theta"] for r in todo])
+    for r in todo:
+        e = next(x for x in CATALOGUE if x.name == r["name"])
+        say(f"screening {e.name}: a probe between the two")
+        q = car_point(base, e, u_of(e, r["theta"]), held.car, held.sensor)
+        r["points"] = list(r["points"]) + [q]
+        r["verified_drop"] = r["points"][0].sse - q.sse
+        r["predicted_sse_drop"] = max(r["verified_drop"], 0.0)
+
