@@ -40,12 +40,18 @@ def _screen_car(base: Baseline, effect: Effect, held: "Held") -> tuple[dict, flo
     predicted SSE drop."""
     theta0 = {p.key: p.nominal for p in effect.fitted}
     u0 = u_of(effect, theta0)
-    scale = u_scale(effect)
     r0 = residual(base, held.al)
     pts = probe_points(base, effect, u0, held.car,
                        Point(u0, r0, float(r0 @ r0), held.al, held.sim_log), held.sensor)
+    theta, pred, quad, seen = _predict(effect, pts, u0)
+    return theta, pred, pts, quad, seen
+
+
+def _predict(effect: Effect, pts: list[Point], u0) -> tuple[dict, float, float, float]:
+    """(first magnitude, predicted SSE drop, the quadratic's own drop, the drop seen at the
+    best point) from the screening points ``pts`` (the first is ``u0``'s)."""
     p0 = pts[0]
-    u1, f1 = quad_min(effect, pts, scale, u0, 0.5)
+    u1, f1 = quad_min(effect, pts, u_scale(effect), u0, 0.5)
     bestp = min(pts, key=lambda p: p.sse)
     if bestp.sse < f1:
         u1, f1 = bestp.u, bestp.sse
@@ -54,7 +60,7 @@ def _screen_car(base: Baseline, effect: Effect, held: "Held") -> tuple[dict, flo
     # capped at twice it.
     seen = p0.sse - bestp.sse
     quad = p0.sse - max(f1, 0.0)
-    return theta_of(effect, u1), min(quad, 2.0 * max(seen, 0.0)), pts, quad, seen
+    return theta_of(effect, u1), min(quad, 2.0 * max(seen, 0.0)), quad, seen
 
 
 def _prefetch_probes(base: Baseline, held: "Held") -> None:
@@ -145,27 +151,34 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
 VERIFY_SHARE = 0.2
 
 
-def _verify_between_probes(base: Baseline, held: "Held", rows: list[dict], say) -> None:
-    """One simulation at the quadratic's minimum for each car cause whose probes (half-way
-    to the range ends) both overshoot: a small true magnitude with a steep response on each
-    side (rear grip x0.938 against probes at 0.9 and 1.1, the issue-14 table's case 02) has
-    no probe better than nominal, so the drop-seen cap gave it no credit and it was never
-    fitted. The simulated drop there replaces the cap (the point joins the fit's start
-    points); causes the quadratic gives less than :data:`VERIFY_SHARE` of the best
-    prediction are left as they are."""
+def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) -> None:
+    """One more screening simulation for each car cause whose probes (half-way to the range
+    ends) all overshoot, so that no probe is better than nominal and the drop-seen cap gives
+    it no credit: a small true magnitude with a steep response on each side (rear grip
+    x0.938 against probes at 0.9 and 1.1, the issue-14 table's case 02) or on its one side
+    (a grade at 0.35 of the real elevation against the one probe at 0.75: case 01).
+    Two-sided causes get the simulation at the quadratic's minimum when it predicts at
+    least :data:`VERIFY_SHARE` of the step's best prediction; one-sided 1-parameter causes
+    (nominal at a range end: the grade, the mass) half-way to their probe. The prediction
+    is then made again from all the points (which the fit starts from)."""
     best = max((r["predicted_sse_drop"] for r in rows), default=0.0)
-    todo = sorted((r for r in rows if r.get("seen_drop") is not None and r["seen_drop"] <= 0.0
-                   and r["quadratic_drop"] > 0.0), key=lambda r: -r["quadratic_drop"])
-    # with nothing credited at all, the two the quadratic likes best
-    todo = [r for r in todo if r["quadratic_drop"] >= VERIFY_SHARE * best] if best > 0 else todo[:2]
+    todo = []
+    for r in rows:
+        if r.get("seen_drop") is None or r["seen_drop"] > 0.0:
+            continue
+        e = next(x for x in CATALOGUE if x.name == r["name"])
+        u0 = r["points"][0].u
+        if len(e.fitted) == 1 and len(r["points"]) == 2:
+            todo.append((r, e, u0 + 0.5 * (r["points"][1].u - u0)))
+        elif r["quadratic_drop"] > 0.0 and (best <= 0.0 or r["quadratic_drop"] >= VERIFY_SHARE * best):
+            todo.append((r, e, u_of(e, r["theta"])))
     if not todo:
         return
-    prefetch(base, [dict(held.car) | r["theta"] for r in todo])
-    for r in todo:
-        e = next(x for x in CATALOGUE if x.name == r["name"])
-        say(f"screening {e.name}: a probe between the two")
-        q = car_point(base, e, u_of(e, r["theta"]), held.car, held.sensor)
-        r["points"] = list(r["points"]) + [q]
-        r["verified_drop"] = r["points"][0].sse - q.sse
-        r["predicted_sse_drop"] = max(r["verified_drop"], 0.0)
-
+    prefetch(base, [dict(held.car) | theta_of(e, u) for _, e, u in todo])
+    for r, e, u in todo:
+        say(f"screening {e.name}: one more probe inside the first ones")
+        pts = list(r["points"]) + [car_point(base, e, u, held.car, held.sensor)]
+        r["theta"], r["predicted_sse_drop"], r["quadratic_drop"], r["seen_drop"] = _predict(
+            e, pts, pts[0].u)
+        r["points"] = pts
+        r["verified"] = True
