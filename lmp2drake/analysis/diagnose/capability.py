@@ -34,7 +34,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from lmp2drake.analysis.diagnose.residuals import TOLERANCE, smooth
+from lmp2drake.analysis.diagnose.residuals import TOLERANCE, flag_runs, smooth
 from lmp2drake.analysis.logger_model import BRAKE_FULL_PRESSURE_PA
 from lmp2drake.core.units import GRAVITY
 
@@ -120,20 +120,7 @@ def corners(track, s_max: float) -> list[dict]:
     ``direction`` ``left`` (+ curvature) or ``right``. Named T1, T2, ... in order."""
     s = np.arange(0.0, s_max, GRID_M)
     k = np.interp(s % track.length, track.s, track.curvature)
-    flag = np.abs(k) > CORNER_CURVATURE
-    runs, i = [], 0
-    while i < len(s):
-        if flag[i]:
-            j = i
-            while j + 1 < len(s) and flag[j + 1]:
-                j += 1
-            if runs and (i - runs[-1][1]) * GRID_M < CORNER_MERGE_M:
-                runs[-1][1] = j
-            else:
-                runs.append([i, j])
-            i = j + 1
-        else:
-            i += 1
+    runs = flag_runs(np.abs(k) > CORNER_CURVATURE, GRID_M, CORNER_MERGE_M)
     out = []
     for a, b in runs:
         if (b - a + 1) * GRID_M < CORNER_MIN_M:

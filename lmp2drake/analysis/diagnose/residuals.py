@@ -82,6 +82,21 @@ def simulate_baseline(measured: pd.DataFrame, car: str, track, overrides: dict,
     return base
 
 
+def flag_runs(flag: np.ndarray, step_m: float, merge_m: float) -> list[list[int]]:
+    """Index runs ``[a, b]`` (inclusive) of a boolean array sampled every ``step_m`` (m) where
+    it is True, runs whose gap (m) is under ``merge_m`` merged into one."""
+    f = np.concatenate(([False], np.asarray(flag, bool), [False]))
+    d = np.diff(f.astype(np.int8))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+    merged: list[list[int]] = []
+    for a, b in zip(starts.tolist(), ends.tolist()):
+        if merged and (a - merged[-1][1]) * step_m < merge_m:
+            merged[-1][1] = b
+        else:
+            merged.append([a, b])
+    return merged
+
+
 def smooth(x: np.ndarray, n: int) -> np.ndarray:
     if n <= 1:
         return x
@@ -104,24 +119,7 @@ def discrepancies(al: pd.DataFrame, measured: pd.DataFrame) -> list[dict]:
         r = smooth(al[f"meas_{c}"].to_numpy() - al[f"model_{c}"].to_numpy(), n)
         sig = noise_sigma(measured[c].to_numpy()) if c in measured else 0.0
         thr = max(tol, 3.0 * sig / math.sqrt(m_samples))
-        flag = np.abs(r) > thr
-        runs = []
-        i = 0
-        while i < len(flag):
-            if flag[i]:
-                j = i
-                while j + 1 < len(flag) and flag[j + 1]:
-                    j += 1
-                runs.append([i, j])
-                i = j + 1
-            else:
-                i += 1
-        merged = []
-        for a, b in runs:
-            if merged and (a - merged[-1][1]) * step < MERGE_GAP_M:
-                merged[-1][1] = b
-            else:
-                merged.append([a, b])
+        merged = flag_runs(np.abs(r) > thr, step, MERGE_GAP_M)
         for a, b in merged:
             if (b - a + 1) * step < MIN_RUN_M:
                 continue
