@@ -18,7 +18,7 @@ from scipy.stats import f as fdist
 
 from lmp2drake.analysis.correlate import aligned_noise
 from lmp2drake.analysis.diagnose.fitting import fit_effect
-from lmp2drake.analysis.diagnose.identifiability import finalise
+from lmp2drake.analysis.diagnose.identifiability import JointModel, finalise, joint_fit
 from lmp2drake.analysis.diagnose.residuals import (
     EXPLAINED_FRACTION,
     MAX_CAUSES,
@@ -37,7 +37,7 @@ from lmp2drake.analysis.diagnose.residuals import (
 )
 from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen
 from lmp2drake.analysis.diagnose.surface import Point, u_of
-from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect
+from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, get_effect
 
 
 def f_test(sse0: float, sse1: float, k: int, n_eff: int) -> float:
@@ -129,8 +129,9 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     only when it is significant itself (F-test of the extended model against the previous one at
     :data:`P_SIGNIFICANT` on the effective sample count, and a lower AIC); then hold it (its
     fitted values in the overrides, or in the exports for a sensor cause) and screen the
-    remaining causes again. Stops when nothing significant is left or at :data:`MAX_CAUSES`
-    causes.
+    remaining causes again, after refitting every cause held so far together with the new
+    one (:func:`.identifiability.joint_fit`, from their sequential values). Stops when
+    nothing significant is left or at :data:`MAX_CAUSES` causes.
 
     ``driver_gate(held) -> dict`` (:func:`.capability.driver_gate`): where it says
     ``suspected`` (the measured car's responses match the held model's, the driver's choices
@@ -149,6 +150,13 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
         scr = screen(base, say, held)
         screenings.append([{"name": c["name"], "predicted_sse_drop": c["predicted_sse_drop"],
                             "theta": c["theta"]} for c in scr])
+        if DRIVER_NUISANCE.name in held.names:
+            # The driver was let in because no car response differed from the baseline's
+            # (the gate), and a human is not our driver: a car cause fitted on top of the
+            # fitted driver that the responses cannot see is the driver model's own error
+            # as much as the car's (the table's other driver, case 10: tyre_asymmetry -74 N
+            # and engine_power x1.03 beside drive 0.886 for 0.931). Only logger causes follow.
+            scr = [c for c in scr if get_effect(c["name"]).target != "car"]
         fits = fit_candidates(base, scr, sse0, n_eff, say, held,
                               MAX_FITTED if step == 0 else MAX_FITTED_LATER)
         if driver_gate is not None and DRIVER_NUISANCE.name not in held.names:
@@ -180,7 +188,24 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
         sse_prev, k_prev = best["sse"], k_prev + best["k"]
         car, sensor = dict(held.car), dict(held.sensor)
         (sensor if best["effect"].target == "sensor" else car).update(best["theta"])
-        held = Held(car, sensor, best["al"], best["sim_log"], held.names + (best["name"],))
+        al, log = best["al"], best["sim_log"]
+        if len(winners) > 1 and step + 1 < MAX_CAUSES:
+            # The causes held so far refitted with the new one before the next screening:
+            # a cause fitted alone took part of a cause found later (mass + grade, the
+            # issue-14 table's case 01: mass 71.5 kg for 59.4 held beside the grade left a
+            # residual that drag, 0.984, was accepted for at the third step).
+            say("refit of " + " + ".join(w["name"] for w in winners))
+            jm = JointModel([w["effect"] for w in winners])
+            pt, _ = joint_fit(base, jm, jm.u_of([w["theta"] for w in winners]))
+            if pt.sse < sse_prev:
+                best["refit"] = {"sse_before": sse_prev, "sse_after": pt.sse,
+                                 "thetas": {w["name"]: th for w, th in zip(winners, jm.thetas(pt.u))}}
+                for w, th in zip(winners, jm.thetas(pt.u)):
+                    w["theta"] = th
+                    w["sensor" if w["effect"].target == "sensor" else "car"] = dict(th)
+                car, sensor = jm.overrides(pt.u)
+                al, log, sse_prev = pt.al, pt.log, pt.sse
+        held = Held(car, sensor, al, log, held.names + (best["name"],))
     return winners, tried, screenings, gates
 
 
@@ -280,7 +305,8 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
     baseline at :data:`P_SIGNIFICANT`), no objective channel is made worse
     (:func:`worse_channels`) and the residual left has no structure
     (:func:`.residuals.residual_structure`); ``partially_explained`` when the gain is
-    significant but one of the others fails; else ``unexplained``. With where (segments,
+    significant and no channel is made worse but one of the others fails; else
+    ``unexplained``. With where (segments,
     distance ranges), which channels and which signature the structure resembles."""
     structure = residual_structure(al_after, base.track, aligned_noise(measured, al_after))
     out = {"residual_structure": structure}
@@ -333,9 +359,13 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
             where = ": " + ", ".join(f"{g['segment']} ({g['s_start_m']:.0f}-{g['s_end_m']:.0f} m)"
                                      for g in f["segments"])
         why.append(f"structure left in {f['channel']}: {f['kind']}{where}")
+    # A fit that makes an objective channel worse explains nothing, not even in part: it
+    # trades one channel's structure against the others (session 6: rear grip x0.938, whose
+    # SSE is a needle at the truth, got wind at 4 m/s, -17 % SSE from the hairpin's steering,
+    # with speed 12 % and ax 18 % worse, and was called partially explained by it).
     if not why:
         v = "explained"
-    elif significant and sse_disc_after < sse_disc_before:
+    elif significant and sse_disc_after < sse_disc_before and not worse:
         v = "partially_explained"
     else:
         v = "unexplained"

@@ -30,7 +30,7 @@ from lmp2drake.analysis.diagnose.surface import (
     gn_start,
     u_scale,
 )
-from lmp2drake.analysis.effects import CATALOGUE, Effect
+from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect
 from lmp2drake.core.errors import InputError
 
 
@@ -66,6 +66,8 @@ def _predict(effect: Effect, pts: list[Point], u0) -> tuple[dict, float, float, 
 def _prefetch_probes(base: Baseline, held: "Held") -> None:
     """Every car cause's probes at once on the worker pool, then the 2-parameter causes'
     cross-term probes (which depend on the first ones) at once."""
+    if DRIVER_NUISANCE.name in held.names:
+        return                      # no car cause is screened on top of the driver (ranking)
     cars = [e for e in CATALOGUE
             if e.target == "car" and cause_available(e, base.measured) and e.name not in held.names]
     u0s = {e.name: u_of(e, {p.key: p.nominal for p in e.fitted}) for e in cars}
@@ -115,6 +117,8 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
         # (listed as unavailable, :func:`.inputs.unavailable_causes`)
         if not cause_available(e, base.measured) or e.name in held.names:
             continue
+        if e.target == "car" and DRIVER_NUISANCE.name in held.names:
+            continue                # only logger causes on top of the driver (ranking)
         theta0 = {p.key: p.nominal for p in e.fitted}
         pts, start = None, None
         try:
