@@ -166,6 +166,11 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
     (nominal at a range end: the grade, the mass) half-way to their probe. The prediction
     is then made again from all the points (which the fit starts from)."""
     best = max((r["predicted_sse_drop"] for r in rows), default=0.0)
+    if best <= 0.0:
+        # nothing credited at all: nothing is left to find (a probe inside would only
+        # measure the lap's roughness; session 6's first table verified every cause here and
+        # got drag x0.96-0.99 accepted beside right single causes)
+        return
     todo = []
     for r in rows:
         if r.get("seen_drop") is None or r["seen_drop"] > 0.0:
@@ -174,7 +179,7 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
         u0 = r["points"][0].u
         if len(e.fitted) == 1 and len(r["points"]) == 2:
             todo.append((r, e, u0 + 0.5 * (r["points"][1].u - u0)))
-        elif r["quadratic_drop"] > 0.0 and (best <= 0.0 or r["quadratic_drop"] >= VERIFY_SHARE * best):
+        elif r["quadratic_drop"] >= VERIFY_SHARE * best:
             todo.append((r, e, u_of(e, r["theta"])))
     if not todo:
         return
