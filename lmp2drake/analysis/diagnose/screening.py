@@ -13,21 +13,32 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import f as fdist
 
-from lmp2drake.analysis.diagnose.fitting import export_columns, lstsq_step, sensor_search
+from lmp2drake.analysis.diagnose.fitting import (
+    export_columns,
+    lstsq_step,
+    sensor_search,
+)
 from lmp2drake.analysis.diagnose.inputs import cause_available
-from lmp2drake.analysis.diagnose.residuals import Baseline, prefetch, residual
+from lmp2drake.analysis.diagnose.residuals import (
+    P_SIGNIFICANT,
+    Baseline,
+    objective,
+    prefetch,
+    residual,
+)
 from lmp2drake.analysis.diagnose.surface import (
     Point,
     car_point,
     cross_probe,
+    gn_start,
     probe_overrides,
     probe_points,
-    u_probes,
     quad_min,
     theta_of,
     u_of,
-    gn_start,
+    u_probes,
     u_scale,
 )
 from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect
@@ -166,10 +177,14 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
     (nominal at a range end: the grade, the mass) half-way to their probe. The prediction
     is then made again from all the points (which the fit starts from)."""
     best = max((r["predicted_sse_drop"] for r in rows), default=0.0)
-    if best <= 0.0:
-        # nothing credited at all: nothing is left to find (a probe inside would only
-        # measure the lap's roughness; session 6's first table verified every cause here and
-        # got drag x0.96-0.99 accepted beside right single causes)
+    # the smallest drop a one-parameter cause would need to be significant on this model
+    sse_h, n_h = objective(held.al)
+    fc = float(fdist.isf(P_SIGNIFICANT, 1, max(n_h - 1, 1)))
+    needed = fc * sse_h / (max(n_h - 1, 1) + fc)
+    if best < needed:
+        # no cause of the step promises a significant drop: nothing is left to find, and a
+        # probe inside would only measure the lap's roughness (session 6's first table
+        # verified every cause here and got drag x0.96-0.99 accepted beside right single causes)
         return
     todo = []
     for r in rows:
@@ -179,7 +194,7 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
         u0 = r["points"][0].u
         if len(e.fitted) == 1 and len(r["points"]) == 2:
             todo.append((r, e, u0 + 0.5 * (r["points"][1].u - u0)))
-        elif r["quadratic_drop"] >= VERIFY_SHARE * best:
+        elif r["quadratic_drop"] >= max(VERIFY_SHARE * best, needed):
             todo.append((r, e, u_of(e, r["theta"])))
     if not todo:
         return
