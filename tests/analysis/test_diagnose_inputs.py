@@ -238,7 +238,7 @@ def test_screening_does_not_try_an_unavailable_cause(zw, monkeypatch):
     tried = []
     monkeypatch.setattr(screening, "residual", lambda base, al: np.zeros(4))
     monkeypatch.setattr(screening, "_screen_car",
-                        lambda base, e, held: tried.append(e.name) or ({}, 0.0, []))
+                        lambda base, e, held: tried.append(e.name) or ({}, 0.0, [], 0.0, 0.0))
     monkeypatch.setattr(screening, "sensor_search",
                         lambda base, e, log, s: tried.append(e.name) or ({}, 0.0))
     monkeypatch.setattr(screening, "export_columns",

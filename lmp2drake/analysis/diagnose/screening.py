@@ -177,6 +177,8 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
     (nominal at a range end: the grade, the mass) half-way to their probe. The prediction
     is then made again from all the points (which the fit starts from)."""
     best = max((r["predicted_sse_drop"] for r in rows), default=0.0)
+    if best <= 0.0:
+        return
     # the smallest drop a one-parameter cause would need to be significant on this model
     sse_h, n_h = objective(held.al)
     fc = float(fdist.isf(P_SIGNIFICANT, 1, max(n_h - 1, 1)))
