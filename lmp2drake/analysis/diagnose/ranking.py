@@ -37,7 +37,7 @@ from lmp2drake.analysis.diagnose.residuals import (
 )
 from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen
 from lmp2drake.analysis.diagnose.surface import Point, u_of
-from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, get_effect
+from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect
 
 
 def f_test(sse0: float, sse1: float, k: int, n_eff: int) -> float:
@@ -134,9 +134,10 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     nothing significant is left or at :data:`MAX_CAUSES` causes.
 
     ``driver_gate(held) -> dict`` (:func:`.capability.driver_gate`): where it says
-    ``suspected`` (the measured car's responses match the held model's, the driver's choices
-    do not), the driver nuisance (:func:`fit_driver`) is fitted beside the screened causes
-    of that step and competes with them on the same test; once held it is not fitted again.
+    ``suspected`` (the measured car's responses match the baseline's, the driver's choices
+    do not match the held model's), the driver nuisance (:func:`fit_driver`) is fitted beside
+    the screened causes of that step and competes with them on the same test; once held it
+    is not fitted again, and only logger causes are screened after it (:func:`.screening.screen`).
     ``driver_check(held, fitted_log) -> dict`` (:func:`.capability.driver_choices_moved`):
     a driver fit may be accepted only when it ``moved`` our driver's own choices beyond
     their tolerance. Each step's gate is returned (``driver gates``, with the step, the held
@@ -150,13 +151,6 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
         scr = screen(base, say, held)
         screenings.append([{"name": c["name"], "predicted_sse_drop": c["predicted_sse_drop"],
                             "theta": c["theta"]} for c in scr])
-        if DRIVER_NUISANCE.name in held.names:
-            # The driver was let in because no car response differed from the baseline's
-            # (the gate), and a human is not our driver: a car cause fitted on top of the
-            # fitted driver that the responses cannot see is the driver model's own error
-            # as much as the car's (the table's other driver, case 10: tyre_asymmetry -74 N
-            # and engine_power x1.03 beside drive 0.886 for 0.931). Only logger causes follow.
-            scr = [c for c in scr if get_effect(c["name"]).target != "car"]
         fits = fit_candidates(base, scr, sse0, n_eff, say, held,
                               MAX_FITTED if step == 0 else MAX_FITTED_LATER)
         if driver_gate is not None and DRIVER_NUISANCE.name not in held.names:
@@ -198,8 +192,6 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             jm = JointModel([w["effect"] for w in winners])
             pt, _ = joint_fit(base, jm, jm.u_of([w["theta"] for w in winners]))
             if pt.sse < sse_prev:
-                best["refit"] = {"sse_before": sse_prev, "sse_after": pt.sse,
-                                 "thetas": {w["name"]: th for w, th in zip(winners, jm.thetas(pt.u))}}
                 for w, th in zip(winners, jm.thetas(pt.u)):
                     w["theta"] = th
                     w["sensor" if w["effect"].target == "sensor" else "car"] = dict(th)

@@ -41,7 +41,7 @@ from lmp2drake.analysis.diagnose.surface import (
     u_probes,
     u_scale,
 )
-from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect
+from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, get_effect
 from lmp2drake.core.errors import InputError
 
 
@@ -129,7 +129,12 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
         if not cause_available(e, base.measured) or e.name in held.names:
             continue
         if e.target == "car" and DRIVER_NUISANCE.name in held.names:
-            continue                # only logger causes on top of the driver (ranking)
+            # The driver was let in because no car response differed from the baseline's
+            # (capability.driver_gate), and a human is not our driver: a car cause fitted on
+            # top of the fitted driver that the responses cannot see is the driver model's own
+            # error as much as the car's (the table's other driver, case 10: tyre_asymmetry
+            # -74 N and engine_power x1.03 beside drive 0.886 for 0.931). Only logger causes.
+            continue
         theta0 = {p.key: p.nominal for p in e.fitted}
         pts, start = None, None
         try:
@@ -192,7 +197,7 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
     for r in rows:
         if r.get("seen_drop") is None or r["seen_drop"] > 0.0:
             continue
-        e = next(x for x in CATALOGUE if x.name == r["name"])
+        e = get_effect(r["name"])
         u0 = r["points"][0].u
         if len(e.fitted) == 1 and len(r["points"]) == 2:
             todo.append((r, e, u0 + 0.5 * (r["points"][1].u - u0)))
