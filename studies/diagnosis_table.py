@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / "tests" / "analysis"))
 
 from tqdm import tqdm  # noqa: E402
 
-from hidden_effects import CAR, draw_cases, make_case  # noqa: E402
+from hidden_effects import CAR, draw_cases, effective_truth, make_case  # noqa: E402
 from lmp2drake.analysis.diagnose import diagnose  # noqa: E402
 from lmp2drake.analysis.effects import get_effect  # noqa: E402
 from lmp2drake.analysis.logs.motec import read_motec_csv  # noqa: E402
@@ -75,7 +75,9 @@ def score(case: dict, d: dict) -> dict:
             continue
         e = get_effect(c["name"])
         for p in e.fitted:
-            t = case["causes"][c["name"]][p.key]
+            # the truth lap's own value: the cause plus the mass / drag nuisance (session 7;
+            # before, the cause alone, which counted a right total mass as a miss)
+            t = effective_truth(p.key, case["causes"][c["name"]][p.key], case["seed"])
             par = c["parameters"][p.key]
             dev = abs(t - p.nominal)
             err = abs(par["value"] - t)
@@ -112,6 +114,8 @@ def run_case(case: dict, track) -> dict:
                          "gain_pct": d.get("gain_pct"), "rms_before": d.get("rms_before"),
                          "rms_after": d.get("rms_after"),
                          "simulations": d.get("simulations"),
+                         "why": d.get("why"), "worse_channels": d.get("worse_channels"),
+                         "road": d.get("road"),
                          # what the forward selection saw: each step's gate and screening
                          "driver_gate": d.get("driver_gate"),
                          "screening_steps": [[{"name": c["name"],

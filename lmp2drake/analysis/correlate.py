@@ -165,13 +165,14 @@ def split_driver(overrides: Mapping[str, float]) -> tuple[dict, dict, dict]:
 
 def model_lap(*, car: str, track, overrides: Mapping[str, float] | None = None,
               duration_s: float, profile=None, elevation_scale_default: float = 0.0,
-              road: str = "smooth"):
+              road: str = "smooth", road_seed: int = 0):
     """Simulate ``car`` (name/path) with ``overrides`` for ``duration_s``.
 
     ``environment.elevation_scale`` (default ``elevation_scale_default``: the diagnosis
     baseline is the flat model) scales the track's elevation when the car has no such key.
     ``driver.*`` keys set the driver (:func:`split_driver`: its limit fractions and e.g. the
-    preview time, s); the rest are car keys. ``road``: ``smooth`` | ``flat`` | ``iri:<m/km>``.
+    preview time, s); the rest are car keys. ``road``: ``smooth`` | ``flat`` | ``iri:<m/km>``,
+    a rough road's realisation drawn with ``road_seed``.
     ``profile``: ``(s, v)`` on ``track.s`` for the tracking mode. Returns the SimResult; its
     log gains the brake line pressure per axle (``brake_pressure_front_Pa``/``_rear_Pa``,
     :func:`~lmp2drake.analysis.logger_model.line_pressures` of the car's brakes).
@@ -188,7 +189,7 @@ def model_lap(*, car: str, track, overrides: Mapping[str, float] | None = None,
     # (a save at the limit makes its fits rough, docs/assumptions.d/driver.md).
     scenario = LapScenario(car=car, overrides=ov, duration_s=duration_s, elevation=elevation,
                            line="centreline", driver_params={"yaw_damping_s": 0.0, **par},
-                           driver_limits=lim, road=road)
+                           driver_limits=lim, road=road, seed=int(road_seed))
     res = simulate(scenario, track=tr, profile=profile)
     if res.log is not None and "brake" in res.log:
         pf, pr = line_pressures(res.log["brake"].to_numpy(float), load_car(car, ov).brakes)

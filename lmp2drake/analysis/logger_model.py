@@ -12,6 +12,8 @@ channels (our SI names, see :mod:`lmp2drake.analysis.logs`) at ``rate_hz``:
   "Ground Speed"): positions in W treated as local ENU about ``gps_origin``, with
   ``noise.gps_position_m`` white noise; the GPS channels lag the others by
   ``sensor.time_offset_s`` (they report the value of ``t - time_offset_s``);
+- **vertical accelerometer** ``az_mps2`` (MoTeC "G Force Vert", the specific force along the
+  body z axis, +1 g at rest), with the accelerometers' noise;
 - **accelerometer** biases ``sensor.ax_bias_g`` / ``sensor.ay_bias_g`` (mounting tilt, zero);
 - **noise and quantisation** per channel (:class:`NoiseParams`), drawn up front from
   ``numpy.random.default_rng(seed)``.
@@ -142,6 +144,13 @@ def export_log(sim: pd.DataFrame, *, rate_hz: float = 20.0, noise: bool = True, 
     for ch, bias in (("ax_mps2", s.ax_bias_g), ("ay_mps2", s.ay_bias_g)):
         if ch in sim:
             out[ch] = _quant(chan(ch) + bias * GRAVITY + white(nz.accel_g * GRAVITY), nz.accel_step_g * GRAVITY)
+    if "az_mps2" in sim:
+        # Vertical accelerometer (MoTeC "G Force Vert", +1 g at rest): its noise comes from a
+        # stream of its own, so the other channels' noise is what it was before the channel
+        # was added (issue 14: the rough-road check, diagnose.road).
+        rng_z = np.random.default_rng([int(seed), 3])
+        wz = rng_z.normal(0.0, nz.accel_g * GRAVITY, t.size) if (noise and nz.accel_g > 0) else 0.0
+        out["az_mps2"] = _quant(chan("az_mps2") + wz, nz.accel_step_g * GRAVITY)
     if "steering_wheel_angle_rad" in sim:
         out["steering_wheel_angle_rad"] = _quant(
             chan("steering_wheel_angle_rad") + white(math.radians(nz.steering_deg)),

@@ -36,6 +36,27 @@ def lap_s(causes) -> float:
     return max([LAP_S] + [LAP_S_BY_EFFECT.get(n, LAP_S) for n in causes])
 
 
+def nuisances(seed: int) -> dict[str, float]:
+    """The truth lap's nuisances for ``seed``: the chassis mass off by up to +-0.5 % of 960 kg
+    (``mass_kg``, added to it) and the drag by up to +-1 % (``cd_factor``, on ``cd_scale``).
+    They are real model errors, the same physical parameters as ``mass`` and ``drag``: a
+    fitted added mass is the cause's mass plus ``mass_kg``."""
+    rng = np.random.default_rng(seed)
+    return {"mass_kg": 960.0 * rng.uniform(-0.005, 0.005), "cd_factor": 1.0 + rng.uniform(-0.01, 0.01)}
+
+
+def effective_truth(key: str, value: float, seed: int) -> float:
+    """What the truth lap's car has for the cause parameter ``key`` set to ``value``, the
+    nuisances included (:func:`nuisances`): the added mass plus the mass nuisance, the drag
+    scale times the drag nuisance; any other key as given."""
+    n = nuisances(seed)
+    if key == "chassis.added_mass_kg":
+        return value + n["mass_kg"]
+    if key == "aero.cd_scale":
+        return value * n["cd_factor"]
+    return value
+
+
 def make_measured(tmp_path, causes: dict[str, dict[str, float]], seed: int,
                   duration_s: float | None = None, *, extra: dict | None = None,
                   road: str = "smooth", name: str | None = None):
@@ -44,14 +65,13 @@ def make_measured(tmp_path, causes: dict[str, dict[str, float]], seed: int,
     (another driver as ``driver.*`` keys, ``tyre.rear_mu_scale``, ``tyre.property_file``);
     ``road``: the truth lap's road (``iri:<m/km>`` for a rough one; the diagnosis baseline is
     smooth)."""
-    rng = np.random.default_rng(seed)
     car_ov, sensor_ov = dict(extra or {}), {}
     for cname, mag in causes.items():
         e = get_effect(cname)
         (sensor_ov if e.target == "sensor" else car_ov).update(e.apply({}, mag))
-    nuis_mass = 960.0 * (1.0 + rng.uniform(-0.005, 0.005))
-    car_ov["chassis.mass_kg"] = nuis_mass
-    car_ov["aero.cd_scale"] = car_ov.get("aero.cd_scale", 1.0) * (1.0 + rng.uniform(-0.01, 0.01))
+    nuis = nuisances(seed)
+    car_ov["chassis.mass_kg"] = 960.0 + nuis["mass_kg"]
+    car_ov["aero.cd_scale"] = car_ov.get("aero.cd_scale", 1.0) * nuis["cd_factor"]
     res = model_lap(car=CAR, track=_track(), overrides=car_ov, road=road,
                     duration_s=duration_s or lap_s(causes))
     assert res.status == "ok", res.failure

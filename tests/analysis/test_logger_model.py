@@ -54,3 +54,27 @@ def test_cli_export_writes_a_motec_csv_that_reads_back(tmp_path):
     back = read_motec_csv(out)
     assert back["ay_mps2"].mean() == pytest.approx(0.1 * GRAVITY, abs=0.002)
     assert main(["log", "export", str(tmp_path / "sim"), "--set", "sensor.nope=1", "--out", str(out)]) == 2
+
+
+def test_vertical_accelerometer_is_logged_without_changing_the_other_channels_noise(tmp_path):
+    """The vertical accelerometer (issue 14's road check) reads the specific force, +1 g at
+    rest, with the accelerometers' 0.02 g noise; its noise has its own stream, so a log without
+    the channel carries exactly the noise it carried before the channel existed."""
+    sim = _sim(200.0)
+    with_z = sim.assign(az_mps2=GRAVITY + 0.5 * np.sin(3.0 * sim["time_s"]))
+    a = export_log(with_z, noise=True, seed=4)
+    b = export_log(sim, noise=True, seed=4)
+    clean = export_log(with_z, noise=False)
+    for c in ("speed_mps", "ax_mps2", "steering_wheel_angle_rad", "gps_lat_deg"):
+        assert np.array_equal(a[c].to_numpy(), b[c].to_numpy()), c
+    assert "az_mps2" not in b
+    assert clean["az_mps2"].mean() == pytest.approx(GRAVITY, abs=0.01)
+    r = (a["az_mps2"] - clean["az_mps2"]) / GRAVITY
+    assert r.std() == pytest.approx(0.02, rel=0.05)
+    # MoTeC "G Force Vert" in G, read back in m/s^2
+    from lmp2drake.analysis.logs.motec import write_motec_csv
+
+    path = write_motec_csv(clean, tmp_path / "z.csv")
+    assert "G Force Vert" in path.read_text().splitlines()[12]
+    back = read_motec_csv(path)
+    assert back["az_mps2"].to_numpy() == pytest.approx(clean["az_mps2"].to_numpy(), abs=1e-3)

@@ -130,6 +130,22 @@ def report_md(r: dict, out: Path) -> str:
         if sig:
             lines.append("- the structure left resembles: " + "; ".join(sig))
         lines.append("")
+    road = r.get("road")
+    if road:
+        lines += ["## Road", ""]
+        if not road.get("available"):
+            lines.append(f"Not checked: needs {road['needs']}.")
+        else:
+            lines.append(f"Vertical acceleration in {road['band_hz'][0]:g}-{road['band_hz'][1]:g} Hz: "
+                         f"measured {road['measured_g']:.3f} g RMS, model {road['model_g']:.3f} g, "
+                         f"logger noise {road['noise_g']:.3f} g; excess {road['excess_g']:.3f} g "
+                         f"(z = {road['z']:.1f}).")
+            if road.get("iri_estimate_m_per_km") is not None:
+                lines.append(f"The road is rougher than the model's: IRI about "
+                             f"{road['iri_estimate_m_per_km']:.1f} m/km, whose effect on the lap has "
+                             f"p = {road['effect_p_value']:.2g}"
+                             + (" (it matters)." if road["matters"] else " (it does not matter)."))
+        lines.append("")
     if r["unavailable_causes"]:
         lines += ["## Causes not tried", "", "| cause | unavailable |", "|---|---|"]
         lines += [f"| {u['name']} | {u['unavailable']} |" for u in r["unavailable_causes"]]

@@ -39,6 +39,9 @@ Algorithm (docs/diagnosis.md); each stage has its own module:
    correlation matrix and a profile check; a trade-off (|correlation| > 0.9 or a flat
    profile) is reported as ``identifiable: false`` with the family of solutions and the
    channels that would separate them.
+5b. **Road** (:mod:`.road`). The measured vertical acceleration against the model's: a
+   road rougher than the model's smooth one that changes the lap significantly makes the
+   verdict ``unexplained`` (the catalogue has no road roughness).
 6. **Outputs** (:mod:`.outputs`): RMS before/after per channel of the jointly refitted
    model and the distance error.
 7. **Driver** (:mod:`.capability`). The car's responses a driver cannot fake (steering for
@@ -72,6 +75,7 @@ from lmp2drake.analysis.diagnose.ranking import (
     verdict,
 )
 from lmp2drake.analysis.diagnose.residuals import discrepancies, objective, simulate_baseline
+from lmp2drake.analysis.diagnose.road import road_check
 from lmp2drake.core.errors import InputError
 
 MODE_NOTE = ("our driver on the QSS profile of each candidate car, full simulation "
@@ -109,6 +113,8 @@ def _diagnose(measured, car, track, overrides, out_dir, progress, pool) -> dict:
               "screening": [], "unavailable_causes": unavailable, "notes": notes,
               "baseline_sse": sse0, "n_effective": n_eff, "mode": "qss", "mode_note": MODE_NOTE}
     winners, al_after, sim_after = [], base.al, base.sim_log
+    road = road_check(base, sse0, n_eff, say) if disc else None
+    result["road"] = road
     if disc:
         winners, fits, screenings, gates = forward_select(base, sse0, n_eff, say,
                                                           driver_gate=driver_gate(base, measured),
@@ -122,7 +128,8 @@ def _diagnose(measured, car, track, overrides, out_dir, progress, pool) -> dict:
         result["joint_fit"] = joint
     result.update(error_summary(base, winners, al_after, sim_after))
     if disc:
-        result.update(verdict(base, measured, disc, winners, al_after, result["joint_fit"], result))
+        result.update(verdict(base, measured, disc, winners, al_after, result["joint_fit"], result,
+                              road))
     result.update(driver_section(base, measured, result))   # issue 14 item 3: capability.py
     if out_dir is not None:
         write_outputs(result, base, al_after, Path(out_dir), ov)

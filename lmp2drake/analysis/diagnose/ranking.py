@@ -20,6 +20,7 @@ from lmp2drake.analysis.correlate import aligned_noise
 from lmp2drake.analysis.diagnose.fitting import fit_effect
 from lmp2drake.analysis.diagnose.identifiability import JointModel, finalise, joint_fit
 from lmp2drake.analysis.diagnose.residuals import (
+    CORRELATION_M,
     EXPLAINED_FRACTION,
     MAX_CAUSES,
     MAX_FITTED,
@@ -273,25 +274,46 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
     return causes
 
 
-def worse_channels(errors: dict) -> list[dict]:
-    """Objective channels whose model-part RMS rises by more than their noise-level
-    tolerance (the larger of the logger noise RMS and :data:`WORSE_FRACTION` of the channel's
-    tolerance): a fit that makes a channel worse explains nothing."""
+# A (docs/assumptions.d/diagnosis.md): the level of the test that a fit made a channel worse.
+# Harm is tested at a laxer level than benefit (P_SIGNIFICANT): a cause that explains the lap
+# must not make any channel worse. Chosen after the session-6 table: rear grip x0.938 (case 02)
+# got wind at 4.2 m/s, which cut the steering's SSE by 25 % and raised ax's by 33 % (p = 0.005
+# on this test) and speed's by 23 % (p = 0.017); no right answer of that table made a channel
+# worse at all.
+P_WORSE = 0.01
+
+
+def worse_channels(errors: dict, k: int = 0, n_grid: int = 0, step_m: float = 2.0) -> list[dict]:
+    """Objective channels the fit made worse, by either test: the model-part RMS rises by
+    more than the channel's noise-level tolerance (the larger of the logger noise RMS and
+    :data:`WORSE_FRACTION` of the tolerance), or the raw SSE of the channel rises
+    significantly: the F-test of the rise for the ``k`` fitted parameters against the
+    channel's residual variance per effective sample (``n_grid`` samples every ``step_m`` m,
+    correlated over ``CORRELATION_M``) at :data:`P_WORSE`."""
     out = []
+    n_ch = n_grid * step_m / CORRELATION_M
     for c in OBJECTIVE:
         b = errors.get("rms_model_before", {}).get(c)
         a = errors.get("rms_model_after", {}).get(c)
         if b is None or a is None:
             continue
         allow = max(errors.get("noise_rms", {}).get(c, 0.0), WORSE_FRACTION * TOLERANCE[c])
-        if a - b > allow:
+        rb = errors.get("rms_before", {}).get(c)
+        ra = errors.get("rms_after", {}).get(c)
+        p = None
+        if k > 0 and n_ch > k + 1 and rb and ra and ra > rb:
+            F = ((ra * ra - rb * rb) / k) / (ra * ra / (n_ch - k))
+            p = float(fdist.sf(F, k, n_ch - k))
+        if a - b > allow or (p is not None and p < P_WORSE):
             out.append({"channel": c, "rms_model_before": b, "rms_model_after": a,
-                        "allowed_rise": allow})
+                        "allowed_rise": allow, "rms_before": rb, "rms_after": ra,
+                        "p_value_worse": p})
     return out
 
 
 def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: list[dict],
-            al_after: pd.DataFrame, joint: dict | None, errors: dict) -> dict:
+            al_after: pd.DataFrame, joint: dict | None, errors: dict,
+            road: dict | None = None) -> dict:
     """``explained`` only when the winners remove at least :data:`EXPLAINED_FRACTION` of the
     SSE inside the discrepancies, their joint gain is significant (F-test against the
     baseline at :data:`P_SIGNIFICANT`), no objective channel is made worse
@@ -299,7 +321,12 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
     (:func:`.residuals.residual_structure`); ``partially_explained`` when the gain is
     significant and no channel is made worse but one of the others fails; else
     ``unexplained``. With where (segments,
-    distance ranges), which channels and which signature the structure resembles."""
+    distance ranges), which channels and which signature the structure resembles.
+
+    ``road`` (:func:`.road.road_check`): when the measured road is rougher than the model's
+    and a road that rough changes the lap significantly, the verdict is ``unexplained``
+    whatever the fit: the catalogue has no road roughness, and the causes fitted on the
+    smooth road may stand in for it (the session-6 table's case 18)."""
     structure = residual_structure(al_after, base.track, aligned_noise(measured, al_after))
     out = {"residual_structure": structure}
     if not winners:
@@ -316,10 +343,12 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
     significant = joint is not None and joint["p_value"] < P_SIGNIFICANT
     if not significant:
         why.append("the joint gain is not significant")
-    worse = worse_channels(errors)
+    step = float(base.al["s_m"].iloc[1] - base.al["s_m"].iloc[0]) if len(base.al) > 1 else 2.0
+    worse = worse_channels(errors, sum(len(w["effect"].fitted) for w in winners), len(base.al), step)
     for w in worse:
+        pw = f", p = {w['p_value_worse']:.2g}" if w.get("p_value_worse") is not None else ""
         why.append(f"{w['channel']} made worse: model-part RMS {w['rms_model_before']:.3g} -> "
-                   f"{w['rms_model_after']:.3g} (allowed rise {w['allowed_rise']:.3g})")
+                   f"{w['rms_model_after']:.3g} (allowed rise {w['allowed_rise']:.3g}{pw})")
     # Localised or autocorrelated structure counts where the fit did not halve the residual
     # RMS there (over the whole lap for autocorrelation): what a right cause leaves behind is
     # the simulation's roughness (the driver's steering at the limit: 2 deg RMS in the
@@ -355,9 +384,17 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
     # trades one channel's structure against the others (session 6: rear grip x0.938, whose
     # SSE is a needle at the truth, got wind at 4 m/s, -17 % SSE from the hairpin's steering,
     # with speed 12 % and ax 18 % worse, and was called partially explained by it).
+    rough = bool(road and road.get("matters"))
+    if rough:
+        why.append(f"the road is rougher than the model's: vertical acceleration "
+                   f"{road['excess_g']:.3f} g RMS beyond the model's in {road['band_hz'][0]:g}-"
+                   f"{road['band_hz'][1]:g} Hz (IRI about {road['iri_estimate_m_per_km']:.1f} m/km), "
+                   f"which changes the lap significantly (p = {road['effect_p_value']:.1g}); the "
+                   "catalogue has no road roughness, so the causes fitted on the smooth road may "
+                   "stand in for it")
     if not why:
         v = "explained"
-    elif significant and sse_disc_after < sse_disc_before and not worse:
+    elif significant and sse_disc_after < sse_disc_before and not worse and not rough:
         v = "partially_explained"
     else:
         v = "unexplained"

@@ -49,13 +49,14 @@ UNITS: dict[str, tuple[str, float]] = {
 #: our channel -> the unit family it must have
 FAMILY: dict[str, str] = {
     "time_s": "time", "distance_m": "length", "gps_distance_m": "length", "speed_mps": "speed",
-    "ax_mps2": "accel", "ay_mps2": "accel", "steering_wheel_angle_rad": "angle",
+    "ax_mps2": "accel", "ay_mps2": "accel", "az_mps2": "accel", "steering_wheel_angle_rad": "angle",
     "engine_rpm": "rpm", "gear": "none", "throttle": "fraction", "brake": "fraction",
     "brake_pressure_front_Pa": "pressure", "brake_pressure_rear_Pa": "pressure", "gps_lat_deg": "angle_deg", "gps_lon_deg": "angle_deg",
     "heading_deg": "angle_deg", "height_m": "length", "lap_number": "none",
 }
 #: bounds of a plausible racing log after conversion to SI; beyond them the units row is wrong
-PLAUSIBLE_MAX = {"speed_mps": 150.0, "ax_mps2": 10.0 * GRAVITY, "ay_mps2": 10.0 * GRAVITY}
+PLAUSIBLE_MAX = {"speed_mps": 150.0, "ax_mps2": 10.0 * GRAVITY, "ay_mps2": 10.0 * GRAVITY,
+                 "az_mps2": 10.0 * GRAVITY}
 
 
 def family_ok(channel: str, unit: str) -> bool:

@@ -26,6 +26,7 @@ MOTEC_DEFAULT_MAPPING: dict[str, str] = {
     "Ground Speed": "speed_mps",
     "G Force Lat": "ay_mps2",
     "G Force Long": "ax_mps2",
+    "G Force Vert": "az_mps2",
     "Steering Angle": "steering_wheel_angle_rad",
     "Engine RPM": "engine_rpm",
     "Gear": "gear",
@@ -42,7 +43,7 @@ MOTEC_DEFAULT_MAPPING: dict[str, str] = {
 }
 #: our channel -> the unit we write in MoTeC CSV
 MOTEC_WRITE_UNITS: dict[str, str] = {
-    "time_s": "s", "speed_mps": "km/h", "ay_mps2": "G", "ax_mps2": "G",
+    "time_s": "s", "speed_mps": "km/h", "ay_mps2": "G", "ax_mps2": "G", "az_mps2": "G",
     "steering_wheel_angle_rad": "deg", "engine_rpm": "rpm", "gear": "", "throttle": "%",
     "brake_pressure_front_Pa": "bar", "brake_pressure_rear_Pa": "bar", "distance_m": "m", "gps_lat_deg": "deg",
     "gps_lon_deg": "deg", "gps_distance_m": "m",

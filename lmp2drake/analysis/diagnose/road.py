@@ -1,0 +1,158 @@
+"""The road check (issue 14 item 4): is the measured road rougher than the model's?
+
+The diagnosis baseline runs on the smooth road, and the catalogue has no road-roughness cause:
+on a rough road the nearest catalogue cause takes what the road did to the lap (the session-6
+table's case 18, IRI 2.36: ``tyre_asymmetry`` +62 N, SSE -66 %, called explained). The
+vertical accelerometer (MoTeC "G Force Vert", ``az_mps2``) sees the road directly, so the
+check needs no fit:
+
+1. **Excess vertical acceleration.** In the band :data:`BAND_HZ` (above the body's heave and
+   pitch under the driver's inputs, below the logger's Nyquist) the measured ``az`` carries
+   the model's own content, the logger's white noise and whatever the road adds. The excess
+   power is ``var_meas - var_model - noise``, where ``noise`` is the white-noise share of the
+   band (``bandwidth / Nyquist`` times the variance of the accelerometers' white noise). The
+   noise is the median of the three accelerometers' second-difference estimates
+   (:func:`~lmp2drake.analysis.correlate.noise_sigma`): the vertical one's own is inflated
+   by the road's content (0.094 g for 0.02 g of noise on the IRI 2.36 lap), the
+   longitudinal and lateral ones' are not. It counts when it exceeds
+   :data:`Z_ROUGH` standard errors of the measured band power (``2 B T`` independent samples
+   in a band ``B`` over ``T`` s).
+2. **How rough.** The car's vertical response is linear in the road's amplitude, and the IRI
+   is too, so one lap of the model on a road of IRI 1 m/km (:data:`CALIBRATION_IRI`; another
+   realisation than any truth lap's, :data:`ROAD_SEED`) calibrates the excess: IRI =
+   sqrt(excess / excess at IRI 1).
+3. **Does it matter?** The model is run once more on a road of the estimated IRI and its
+   objective channels are compared with the smooth baseline's (normalised like the SSE):
+   the road matters when a cause with that effect on the lap would itself be significant (the
+   F-test of the forward selection for one parameter, against the baseline SSE).
+
+When the road matters the verdict can be neither ``explained`` nor ``partially_explained``:
+the causes fitted on the smooth road may stand in for it (``ranking.verdict``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from scipy import signal
+from scipy.stats import f as fdist
+
+from lmp2drake.analysis.correlate import model_lap, noise_sigma
+from lmp2drake.analysis.diagnose.residuals import (
+    P_SIGNIFICANT,
+    Baseline,
+    align_model,
+    export_model,
+    objective_channels,
+)
+from lmp2drake.core.units import GRAVITY
+
+# A (docs/assumptions.d/diagnosis.md): the band of the check, Hz. The body's heave and pitch
+# under the driver's inputs and the aero load stay under 3 Hz; a rough road excites the body
+# and the wheel hop above it. The model's own content there on the smooth road is 0.016 g
+# RMS on the 25 s Zwartkops lap (its transients).
+BAND_HZ = (3.0, 9.0)
+Z_ROUGH = 4.0               # A: standard errors of the band power for "rougher than the model"
+CALIBRATION_IRI = 1.0       # m/km
+ROAD_SEED = 7               # A: a realisation no truth lap uses (those use the scenario's 0)
+NEEDS = "az_mps2 (vertical acceleration, MoTeC 'G Force Vert'), logged at 20 Hz or more"
+
+
+def band_power(az: np.ndarray, rate_hz: float, band=BAND_HZ) -> float:
+    """Variance (m^2/s^4) of ``az`` in ``band`` (4th-order Butterworth, forward-backward)."""
+    sos = signal.butter(4, list(band), btype="band", fs=rate_hz, output="sos")
+    x = np.asarray(az, float)
+    x = x[np.isfinite(x)]
+    return float(np.var(signal.sosfiltfilt(sos, x - x.mean())))
+
+
+def _band(rate_hz: float):
+    hi = min(BAND_HZ[1], 0.45 * rate_hz)
+    return (BAND_HZ[0], hi) if hi > BAND_HZ[0] + 1.0 else None
+
+
+def accelerometer_noise(measured: pd.DataFrame) -> float:
+    """White noise of the accelerometers (m/s^2, 1 sigma): the median of the second-difference
+    estimates of ``ax``, ``ay`` and ``az`` (the ones the log has)."""
+    est = [noise_sigma(measured[c].to_numpy(float)) for c in ("ax_mps2", "ay_mps2", "az_mps2")
+           if c in measured]
+    return float(np.median(est)) if est else 0.0
+
+
+def excess_vertical(measured: pd.DataFrame, model: pd.DataFrame, rate_hz: float) -> dict:
+    """The measured vertical acceleration's band power beyond the model's and the logger
+    noise's (:func:`accelerometer_noise`): ``excess_g`` (RMS, g), its z against the measured
+    band power's standard error, and the parts (RMS, g)."""
+    band = _band(rate_hz)
+    zm = measured["az_mps2"].to_numpy(float)
+    zs = model["az_mps2"].to_numpy(float)
+    var_m, var_s = band_power(zm, rate_hz, band), band_power(zs, rate_hz, band)
+    nyq = 0.5 * rate_hz
+    var_n = (band[1] - band[0]) / nyq * accelerometer_noise(measured) ** 2
+    excess = var_m - var_s - var_n
+    duration = len(zm) / rate_hz
+    se = var_m * math.sqrt(2.0 / max(2.0 * (band[1] - band[0]) * duration, 1.0))
+    return {"band_hz": list(band), "measured_g": math.sqrt(var_m) / GRAVITY,
+            "model_g": math.sqrt(var_s) / GRAVITY, "noise_g": math.sqrt(var_n) / GRAVITY,
+            "excess_g": math.sqrt(max(excess, 0.0)) / GRAVITY, "excess_var": excess,
+            "z": excess / se if se > 0 else 0.0}
+
+
+def _rough_lap(base: Baseline, iri: float) -> pd.DataFrame:
+    res = model_lap(car=base.car, track=base.track, overrides=base.overrides,
+                    duration_s=base.duration_s, road=f"iri:{iri:.4g}", road_seed=ROAD_SEED)
+    if res.status != "ok":
+        raise RuntimeError(f"road check: the lap on iri:{iri:.4g} failed: {res.failure}")
+    return res.log
+
+
+def road_effect_sse(base: Baseline, rough_model: pd.DataFrame) -> float:
+    """Normalised SSE of the rough-road model lap against the smooth baseline's, over the
+    objective channels on the baseline's grid (the baseline's measured columns replaced by
+    the rough lap's model columns)."""
+    al = align_model(base.measured, rough_model)
+    s0 = base.al["s_m"].to_numpy()
+    tot = 0.0
+    for c, tol in objective_channels(base.al).items():
+        if f"model_{c}" in al and f"model_{c}" in base.al:
+            r = np.interp(s0, al["s_m"].to_numpy(), al[f"model_{c}"].to_numpy())
+            d = (r - base.al[f"model_{c}"].to_numpy()) / tol
+            tot += float(d @ d)
+    return tot
+
+
+def road_check(base: Baseline, sse0: float, n_eff: int, progress=None) -> dict:
+    """The road check of the module docstring: ``{"available", "rougher_than_model",
+    "matters", "iri_estimate_m_per_km", ...}``; ``available: False`` with ``needs`` when the
+    log has no vertical acceleration or is logged under 20 Hz."""
+    say = progress or (lambda msg: None)
+    if ("az_mps2" not in base.measured or "az_mps2" not in base.model
+            or not np.isfinite(base.measured["az_mps2"].to_numpy(float)).any()
+            or _band(base.rate_hz) is None):
+        return {"available": False, "needs": NEEDS, "rougher_than_model": False, "matters": False}
+    out = {"available": True}
+    out.update(excess_vertical(base.measured, base.model, base.rate_hz))
+    out["rougher_than_model"] = bool(out["z"] > Z_ROUGH)
+    out["matters"] = False
+    if not out["rougher_than_model"]:
+        return out
+    say("road check: the lap on a rough road")
+    cal = export_model(base, _rough_lap(base, CALIBRATION_IRI), {})
+    var_cal = (band_power(cal["az_mps2"].to_numpy(float), base.rate_hz, out["band_hz"])
+               - band_power(base.model["az_mps2"].to_numpy(float), base.rate_hz, out["band_hz"]))
+    if var_cal <= 0:
+        return out
+    iri = CALIBRATION_IRI * math.sqrt(out["excess_var"] / var_cal)
+    iri = float(min(max(iri, 0.05), 20.0))
+    out["iri_estimate_m_per_km"] = iri
+    rough = export_model(base, _rough_lap(base, iri), {})
+    eff = road_effect_sse(base, rough)
+    out["effect_sse"] = eff
+    # the F-test of one added parameter whose effect on the lap is this SSE, against the
+    # baseline's residual variance per effective sample
+    F = eff / max(sse0 / max(n_eff - 1, 1), 1e-12)
+    out["effect_p_value"] = float(fdist.sf(F, 1, max(n_eff - 1, 1)))
+    out["matters"] = bool(out["effect_p_value"] < P_SIGNIFICANT)
+    out.pop("excess_var", None)
+    return out

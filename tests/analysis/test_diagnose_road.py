@@ -1,0 +1,75 @@
+"""The road check and the made-worse test of the diagnosis (issue 14 item 4)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lmp2drake.analysis.diagnose.ranking import P_WORSE, worse_channels
+from lmp2drake.analysis.diagnose.road import NEEDS, Z_ROUGH, excess_vertical, road_check
+from lmp2drake.core.units import GRAVITY
+
+RATE = 20.0
+
+
+def _az(T=25.0, extra_g=0.0, noise_g=0.02, seed=0):
+    """(measured, model) vertical accelerations at 20 Hz: the model's own content (a 1 Hz
+    heave of 0.05 g and a 4 Hz transient of 0.015 g), the measured one with white noise and a
+    6 Hz vibration of RMS ``extra_g`` the model lacks."""
+    t = np.arange(0.0, T, 1.0 / RATE)
+    rng = np.random.default_rng(seed)
+    own = GRAVITY * (1.0 + 0.05 * np.sin(2 * math.pi * 1.0 * t) + 0.015 * np.sin(2 * math.pi * 4.0 * t))
+    meas = own + GRAVITY * (extra_g * math.sqrt(2.0) * np.sin(2 * math.pi * 6.0 * t + 0.3)
+                            + rng.normal(0.0, noise_g, t.size))
+    ax = GRAVITY * rng.normal(0.0, noise_g, t.size)            # the other accelerometers: noise only
+    ay = GRAVITY * (0.3 * np.sin(0.5 * t) + rng.normal(0.0, noise_g, t.size))
+    return (pd.DataFrame({"time_s": t, "az_mps2": meas, "ax_mps2": ax, "ay_mps2": ay}),
+            pd.DataFrame({"time_s": t, "az_mps2": own}))
+
+
+def test_the_excess_vertical_acceleration_is_what_the_model_lacks():
+    """A 6 Hz vibration of 0.05 g RMS on top of the model's own content and 0.02 g of white
+    noise comes out as 0.05 g of excess (the noise and the model's 4 Hz content removed);
+    without it the excess is under the 4-sigma bound."""
+    m, s = _az(extra_g=0.05)
+    e = excess_vertical(m, s, RATE)
+    assert e["excess_g"] == pytest.approx(0.05, rel=0.12)
+    assert e["z"] > Z_ROUGH
+    for seed in range(5):
+        m0, s0 = _az(extra_g=0.0, seed=seed)
+        assert excess_vertical(m0, s0, RATE)["z"] < Z_ROUGH
+
+
+def test_a_log_without_vertical_acceleration_is_not_checked():
+    class B:
+        measured = pd.DataFrame({"time_s": [0.0, 0.05], "speed_mps": [1.0, 1.0]})
+        model = pd.DataFrame({"time_s": [0.0, 0.05], "az_mps2": [9.8, 9.8]})
+        rate_hz = 20.0
+
+    r = road_check(B(), 100.0, 50)
+    assert r == {"available": False, "needs": NEEDS, "rougher_than_model": False, "matters": False}
+    B.measured = B.measured.assign(az_mps2=[9.8, 9.8])
+    B.rate_hz = 5.0                       # Nyquist 2.5 Hz: under the band
+    assert road_check(B(), 100.0, 50)["available"] is False
+
+
+def test_a_channel_made_significantly_worse_is_named():
+    """Hand calculation: 500 grid samples 2 m apart over a 20 m correlation length are 50
+    effective samples; a raw RMS rising from 1.0 to 1.2 with 2 fitted parameters gives
+    F = ((1.44 - 1) / 2) / (1.44 / 48) = 7.33, p = 0.0016 < 0.01; a rise to 1.05 gives
+    F = 2.23, p = 0.12. The model-part rule alone (a rise over the noise, 0.07) passes both."""
+    def errors(after):
+        return {"rms_model_before": {"ax_mps2": 1.0}, "rms_model_after": {"ax_mps2": 1.0 + 0.5 * (after - 1)},
+                "noise_rms": {"ax_mps2": 0.5}, "rms_before": {"ax_mps2": 1.0},
+                "rms_after": {"ax_mps2": after}}
+
+    w = worse_channels(errors(1.2), k=2, n_grid=500, step_m=2.0)
+    assert [x["channel"] for x in w] == ["ax_mps2"]
+    F = ((1.44 - 1.0) / 2) / (1.44 / 48)
+    assert F == pytest.approx(7.333, abs=1e-3)
+    assert w[0]["p_value_worse"] == pytest.approx(0.0016, abs=2e-4)
+    assert w[0]["p_value_worse"] < P_WORSE
+    assert worse_channels(errors(1.05), k=2, n_grid=500, step_m=2.0) == []
+    assert worse_channels(errors(1.2)) == []           # without k: the model-part rule only
