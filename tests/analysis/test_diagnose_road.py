@@ -73,3 +73,33 @@ def test_a_channel_made_significantly_worse_is_named():
     assert w[0]["p_value_worse"] < P_WORSE
     assert worse_channels(errors(1.05), k=2, n_grid=500, step_m=2.0) == []
     assert worse_channels(errors(1.2)) == []           # without k: the model-part rule only
+
+
+def test_a_rough_road_is_found_and_its_iri_estimated(tmp_path):
+    """The truth lap on an IRI 2.0 m/km road (the scenario's realisation, seed 0) against the
+    smooth baseline: the road check calls it rougher than the model's, estimates the IRI from
+    another realisation (seed 7) within 20 % (the band power of ~1000 m of random road varies by
+    about 8 % between realisations, 4 % in RMS, and the response is linear in the amplitude),
+    and finds that it matters for the lap; the same car on the smooth road is not rougher.
+    Four 25 s simulations."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from hidden_effects import CAR, _track, make_measured
+
+    from lmp2drake.analysis.diagnose.residuals import objective, simulate_baseline
+    from lmp2drake.analysis.logs.motec import read_motec_csv
+
+    track = _track()
+    rough = read_motec_csv(make_measured(tmp_path, {}, 5, 25.0, road="iri:2.0", name="rough"))
+    base = simulate_baseline(rough, CAR, track, {}, None)
+    sse0, n_eff = objective(base.al)
+    r = road_check(base, sse0, n_eff)
+    assert r["available"] and r["rougher_than_model"], r
+    assert r["iri_estimate_m_per_km"] == pytest.approx(2.0, rel=0.2), r
+    assert r["matters"], r
+    smooth = read_motec_csv(make_measured(tmp_path, {}, 5, 25.0, name="smooth"))
+    base.measured = smooth      # the same baseline lap: only the measured log changes
+    r0 = road_check(base, sse0, n_eff)
+    assert r0["available"] and not r0["rougher_than_model"], r0

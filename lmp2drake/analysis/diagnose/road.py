@@ -11,18 +11,19 @@ check needs no fit:
    the model's own content, the logger's white noise and whatever the road adds. The excess
    power is ``var_meas - var_model - noise``, where ``noise`` is the white-noise share of the
    band (``bandwidth / Nyquist`` times the variance of the accelerometers' white noise). The
-   noise is the median of the three accelerometers' second-difference estimates
-   (:func:`~lmp2drake.analysis.correlate.noise_sigma`): the vertical one's own is inflated
-   by the road's content (0.094 g for 0.02 g of noise on the IRI 2.36 lap), the
-   longitudinal and lateral ones' are not. It counts when it exceeds
+   noise is the smallest of the three accelerometers' second-difference estimates
+   (:func:`~lmp2drake.analysis.correlate.noise_sigma`): a rough road inflates each of them,
+   the vertical one most and the longitudinal one least (without any noise, at IRI 2 m/km:
+   az 0.080 g, ay 0.046 g, ax 0.019 g). It counts when it exceeds
    :data:`Z_ROUGH` standard errors of the measured band power (``2 B T`` independent samples
    in a band ``B`` over ``T`` s).
-2. **How rough.** The car's vertical response is linear in the road's amplitude, and the IRI
-   is too, so one lap of the model on a road of IRI 1 m/km (:data:`CALIBRATION_IRI`; another
-   realisation than any truth lap's, :data:`ROAD_SEED`) calibrates the excess: IRI =
-   sqrt(excess / excess at IRI 1).
-3. **Does it matter?** The model is run once more on a road of the estimated IRI and its
-   objective channels are compared with the smooth baseline's (normalised like the SSE):
+2. **How rough.** The car's vertical response is nearly linear in the road's amplitude, and
+   the IRI is too, so one lap of the model on a road of IRI 1 m/km (:data:`CALIBRATION_IRI`;
+   another realisation than any truth lap's, :data:`ROAD_SEED`) gives a first estimate, IRI
+   = sqrt(excess / excess at IRI 1), and the lap at that estimate a second, by the power law
+   through the two laps (the response is slightly sub-linear: 0.052 g at IRI 1, 0.099 g at 2).
+3. **Does it matter?** The lap at the first estimate (within a few % of the second) has its
+   objective channels compared with the smooth baseline's (normalised like the SSE):
    the road matters when a cause with that effect on the lap would itself be significant (the
    F-test of the forward selection for one parameter, against the baseline SSE).
 
@@ -73,11 +74,11 @@ def _band(rate_hz: float):
 
 
 def accelerometer_noise(measured: pd.DataFrame) -> float:
-    """White noise of the accelerometers (m/s^2, 1 sigma): the median of the second-difference
-    estimates of ``ax``, ``ay`` and ``az`` (the ones the log has)."""
+    """White noise of the accelerometers (m/s^2, 1 sigma): the smallest of the
+    second-difference estimates of ``ax``, ``ay`` and ``az`` (the ones the log has)."""
     est = [noise_sigma(measured[c].to_numpy(float)) for c in ("ax_mps2", "ay_mps2", "az_mps2")
            if c in measured]
-    return float(np.median(est)) if est else 0.0
+    return float(np.min(est)) if est else 0.0
 
 
 def excess_vertical(measured: pd.DataFrame, model: pd.DataFrame, rate_hz: float) -> dict:
@@ -95,7 +96,7 @@ def excess_vertical(measured: pd.DataFrame, model: pd.DataFrame, rate_hz: float)
     se = var_m * math.sqrt(2.0 / max(2.0 * (band[1] - band[0]) * duration, 1.0))
     return {"band_hz": list(band), "measured_g": math.sqrt(var_m) / GRAVITY,
             "model_g": math.sqrt(var_s) / GRAVITY, "noise_g": math.sqrt(var_n) / GRAVITY,
-            "excess_g": math.sqrt(max(excess, 0.0)) / GRAVITY, "excess_var": excess,
+            "excess_g": math.sqrt(max(excess, 0.0)) / GRAVITY, "excess_var_m2ps4": excess,
             "z": excess / se if se > 0 else 0.0}
 
 
@@ -137,16 +138,27 @@ def road_check(base: Baseline, sse0: float, n_eff: int, progress=None) -> dict:
     out["matters"] = False
     if not out["rougher_than_model"]:
         return out
-    say("road check: the lap on a rough road")
-    cal = export_model(base, _rough_lap(base, CALIBRATION_IRI), {})
-    var_cal = (band_power(cal["az_mps2"].to_numpy(float), base.rate_hz, out["band_hz"])
-               - band_power(base.model["az_mps2"].to_numpy(float), base.rate_hz, out["band_hz"]))
-    if var_cal <= 0:
+    say("road check: the laps on a rough road")
+    band = out["band_hz"]
+    var_base = band_power(base.model["az_mps2"].to_numpy(float), base.rate_hz, band)
+
+    def excess_of(log: pd.DataFrame):
+        exp = export_model(base, log, {})
+        return band_power(exp["az_mps2"].to_numpy(float), base.rate_hz, band) - var_base, exp
+
+    var_cal, _ = excess_of(_rough_lap(base, CALIBRATION_IRI))
+    if var_cal <= 0 or out["excess_var_m2ps4"] <= 0:
         return out
-    iri = CALIBRATION_IRI * math.sqrt(out["excess_var"] / var_cal)
-    iri = float(min(max(iri, 0.05), 20.0))
-    out["iri_estimate_m_per_km"] = iri
-    rough = export_model(base, _rough_lap(base, iri), {})
+    iri1 = float(min(max(CALIBRATION_IRI * math.sqrt(out["excess_var_m2ps4"] / var_cal), 0.05), 20.0))
+    var1, rough = excess_of(_rough_lap(base, iri1))
+    iri = iri1
+    if var1 > 0 and abs(iri1 - CALIBRATION_IRI) > 1e-3:
+        # the power law excess_rms ~ IRI^b through the two laps
+        b = math.log(math.sqrt(var1 / var_cal)) / math.log(iri1 / CALIBRATION_IRI)
+        if 0.3 < b < 3.0:
+            iri = iri1 * (out["excess_var_m2ps4"] / var1) ** (0.5 / b)
+    out["iri_estimate_m_per_km"] = float(min(max(iri, 0.05), 20.0))
+    out["iri_simulated_m_per_km"] = iri1
     eff = road_effect_sse(base, rough)
     out["effect_sse"] = eff
     # the F-test of one added parameter whose effect on the lap is this SSE, against the
@@ -154,5 +166,4 @@ def road_check(base: Baseline, sse0: float, n_eff: int, progress=None) -> dict:
     F = eff / max(sse0 / max(n_eff - 1, 1), 1e-12)
     out["effect_p_value"] = float(fdist.sf(F, 1, max(n_eff - 1, 1)))
     out["matters"] = bool(out["effect_p_value"] < P_SIGNIFICANT)
-    out.pop("excess_var", None)
     return out
