@@ -103,3 +103,32 @@ def test_a_rough_road_is_found_and_its_iri_estimated(tmp_path):
     base.measured = smooth      # the same baseline lap: only the measured log changes
     r0 = road_check(base, sse0, n_eff)
     assert r0["available"] and not r0["rougher_than_model"], r0
+
+
+def test_a_fitted_grade_is_not_read_as_road(tmp_path):
+    """A smooth road with the track's elevation at 35 % (the session-7 table's case 01 has a
+    grade of 0.347) against the flat baseline: the crests and dips add vertical acceleration
+    in the band, so against the baseline the check calls the road rougher (z 10.5 on case
+    01); against the model with the grade (what the diagnosis checks: the extended model) it
+    does not."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from hidden_effects import CAR, _track, make_measured
+
+    from lmp2drake.analysis.correlate import model_lap
+    from lmp2drake.analysis.diagnose.residuals import align_model, export_model, objective, simulate_baseline
+    from lmp2drake.analysis.logs.motec import read_motec_csv
+
+    grade = {"environment.elevation_scale": 0.35}
+    meas = read_motec_csv(make_measured(tmp_path, {"track_grade": {"environment.elevation_scale": 0.35}},
+                                        8, 25.0, name="grade"))
+    base = simulate_baseline(meas, CAR, _track(), {}, None)
+    sse0, n_eff = objective(base.al)
+    assert excess_vertical(base.measured, base.model, base.rate_hz)["z"] > Z_ROUGH
+    ext = model_lap(car=CAR, track=_track(), overrides=grade, duration_s=base.duration_s).log
+    al = align_model(meas, export_model(base, ext, {}))
+    r = road_check(base, sse0, n_eff, sim_log=ext, car_ov=grade, al=al)
+    assert r["available"] and r["against"] == "extended model"
+    assert not r["rougher_than_model"], r

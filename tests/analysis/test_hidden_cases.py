@@ -81,3 +81,20 @@ def test_cautious_driver_is_not_blamed_on_the_car(tmp_path):
     assert dv["corners_most_time_left"] and all(
         c["time_lost_s"] > 0 and math.isfinite(c["time_lost_s"]) for c in dv["corners_most_time_left"][:1])
     assert dv["summary"].startswith("explained by the driver's choices, no car cause significant")
+
+
+@pytest.mark.slow
+def test_a_rough_road_is_not_explained_by_a_catalogue_cause(tmp_path):
+    """Correct answer, stated before the run: ``unexplained``, with the road named as the
+    reason (the nominal car on an IRI 2.5 m/km road against the smooth model; the catalogue
+    has no road roughness). The road check finds it from the vertical accelerometer and
+    estimates the IRI within 25 %; whatever the catalogue fits to the lap, no cause is named
+    as explaining it."""
+    path = make_measured(tmp_path, {}, seed=44, road="iri:2.5", name="rough")
+    d = diagnose(read_motec_csv(path), car=CAR, track=load_track("zwartkops"))
+    road = d["road"]
+    print("verdict", d["verdict"], "road", road, "why", d.get("why"))
+    assert road["rougher_than_model"] and road["matters"], road
+    assert road["iri_estimate_m_per_km"] == pytest.approx(2.5, rel=0.25), road
+    assert d["verdict"] == "unexplained", d["verdict"]
+    assert any(w.startswith("the road is rougher than the model's") for w in d["why"]), d["why"]

@@ -609,6 +609,20 @@ def _geometry(base) -> dict:
             "steering_ratio": DriverParams().steering_ratio}
 
 
+def _held_features(base, held, kw) -> dict:
+    """The capability features of the held model's lap, computed once per held lap (the
+    gate and :func:`driver_choices_moved` both read them at the same step)."""
+    from lmp2drake.analysis.diagnose.residuals import export_model
+
+    cache = base.__dict__.setdefault("_held_features", {})
+    key = (id(held.sim_log), tuple(sorted(held.sensor.items())))
+    if key not in cache:
+        cache.clear()           # one held model at a time: the forward selection's current one
+        cache[key] = (held.sim_log, capability_features(export_model(base, held.sim_log, held.sensor),
+                                                        base.track, **kw))
+    return cache[key][1]
+
+
 def driver_gate(base, measured: pd.DataFrame):
     """The gate of the driver nuisance (issue 14 item 3): a function of the forward
     selection's held model (``held``) that says ``suspected`` when the measured car's
@@ -636,8 +650,7 @@ def driver_gate(base, measured: pd.DataFrame):
     def gate(held) -> dict:
         if not held.names:
             return dict(at_baseline, responses_against="baseline")
-        fh = capability_features(export_model(base, held.sim_log, held.sensor), base.track, **kw)
-        now = driver_suspected(fm, fh)
+        now = driver_suspected(fm, _held_features(base, held, kw))
         out = dict(at_baseline, responses_against="baseline",
                    choices_differ_from_held=now["choices_differ"],
                    capability_used_vs_model=now["capability_used_vs_model"],
@@ -661,8 +674,7 @@ def driver_choices_moved(base, held, fitted_log: pd.DataFrame) -> dict:
 
     kw = _geometry(base)
     ff = capability_features(export_model(base, fitted_log, held.sensor), base.track, **kw)
-    fh = capability_features(export_model(base, held.sim_log, held.sensor), base.track, **kw)
-    cmp = compare_capability(ff, fh)
+    cmp = compare_capability(ff, _held_features(base, held, kw))
     return {"moved": choices_differ(cmp),
             "capability_used_vs_held": cmp["mean_capability_used_vs_baseline"],
             "brake_point_shift_m": cmp["mean_brake_point_shift_m"],

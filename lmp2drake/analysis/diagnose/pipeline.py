@@ -39,7 +39,7 @@ Algorithm (docs/diagnosis.md); each stage has its own module:
    correlation matrix and a profile check; a trade-off (|correlation| > 0.9 or a flat
    profile) is reported as ``identifiable: false`` with the family of solutions and the
    channels that would separate them.
-5b. **Road** (:mod:`.road`). The measured vertical acceleration against the model's: a
+5b. **Road** (:mod:`.road`). The measured vertical acceleration against the extended model's: a
    road rougher than the model's smooth one that changes the lap significantly makes the
    verdict ``unexplained`` (the catalogue has no road roughness).
 6. **Outputs** (:mod:`.outputs`): RMS before/after per channel of the jointly refitted
@@ -113,8 +113,6 @@ def _diagnose(measured, car, track, overrides, out_dir, progress, pool) -> dict:
               "screening": [], "unavailable_causes": unavailable, "notes": notes,
               "baseline_sse": sse0, "n_effective": n_eff, "mode": "qss", "mode_note": MODE_NOTE}
     winners, al_after, sim_after = [], base.al, base.sim_log
-    road = road_check(base, sse0, n_eff, say) if disc else None
-    result["road"] = road
     if disc:
         winners, fits, screenings, gates = forward_select(base, sse0, n_eff, say,
                                                           driver_gate=driver_gate(base, measured),
@@ -127,6 +125,13 @@ def _diagnose(measured, car, track, overrides, out_dir, progress, pool) -> dict:
         result["causes"] = ranked_causes(base, fits, winners, sse0, n_eff, joint)
         result["joint_fit"] = joint
     result.update(error_summary(base, winners, al_after, sim_after))
+    road = None
+    if disc:    # against the extended model: a fitted grade's crests are not road (road.py)
+        ext = result["extended_overrides"]
+        road = road_check(base, sse0, n_eff, say, sim_after,
+                          dict(ext["car"]) | dict(result.get("driver_nuisance") or {}),
+                          ext["sensor"], al_after)
+    result["road"] = road
     if disc:
         result.update(verdict(base, measured, disc, winners, al_after, result["joint_fit"], result,
                               road))

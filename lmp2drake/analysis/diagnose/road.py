@@ -27,8 +27,12 @@ check needs no fit:
    the road matters when a cause with that effect on the lap would itself be significant (the
    F-test of the forward selection for one parameter, against the baseline SSE).
 
-When the road matters the verdict can be neither ``explained`` nor ``partially_explained``:
-the causes fitted on the smooth road may stand in for it (``ranking.verdict``).
+The check runs after the joint refit, against the extended model (the winners' values in
+its laps): a fitted grade's crests and dips add vertical acceleration in the band too (the
+first version ran against the baseline and called the grade of the session-7 table's case 01
+a rough road, z = 10.5). When the road matters the verdict can be neither ``explained`` nor
+``partially_explained``: the causes fitted on the smooth road may stand in for it
+(``ranking.verdict``).
 """
 from __future__ import annotations
 
@@ -100,57 +104,66 @@ def excess_vertical(measured: pd.DataFrame, model: pd.DataFrame, rate_hz: float)
             "z": excess / se if se > 0 else 0.0}
 
 
-def _rough_lap(base: Baseline, iri: float) -> pd.DataFrame:
-    res = model_lap(car=base.car, track=base.track, overrides=base.overrides,
+def _rough_lap(base: Baseline, iri: float, car_ov: dict) -> pd.DataFrame:
+    res = model_lap(car=base.car, track=base.track, overrides=dict(base.overrides) | dict(car_ov),
                     duration_s=base.duration_s, road=f"iri:{iri:.4g}", road_seed=ROAD_SEED)
     if res.status != "ok":
         raise RuntimeError(f"road check: the lap on iri:{iri:.4g} failed: {res.failure}")
     return res.log
 
 
-def road_effect_sse(base: Baseline, rough_model: pd.DataFrame) -> float:
-    """Normalised SSE of the rough-road model lap against the smooth baseline's, over the
-    objective channels on the baseline's grid (the baseline's measured columns replaced by
-    the rough lap's model columns)."""
-    al = align_model(base.measured, rough_model)
+def road_effect_sse(base: Baseline, rough_model: pd.DataFrame, al: pd.DataFrame | None = None) -> float:
+    """Normalised SSE of the rough-road model lap against the smooth model's (``al``, an
+    aligned frame, default the baseline's), over the objective channels on the baseline's
+    grid."""
+    al0 = base.al if al is None else al
+    ar = align_model(base.measured, rough_model)
     s0 = base.al["s_m"].to_numpy()
     tot = 0.0
     for c, tol in objective_channels(base.al).items():
-        if f"model_{c}" in al and f"model_{c}" in base.al:
-            r = np.interp(s0, al["s_m"].to_numpy(), al[f"model_{c}"].to_numpy())
-            d = (r - base.al[f"model_{c}"].to_numpy()) / tol
+        if f"model_{c}" in ar and f"model_{c}" in al0:
+            r = np.interp(s0, ar["s_m"].to_numpy(), ar[f"model_{c}"].to_numpy())
+            m = np.interp(s0, al0["s_m"].to_numpy(), al0[f"model_{c}"].to_numpy())
+            d = (r - m) / tol
             tot += float(d @ d)
     return tot
 
 
-def road_check(base: Baseline, sse0: float, n_eff: int, progress=None) -> dict:
-    """The road check of the module docstring: ``{"available", "rougher_than_model",
-    "matters", "iri_estimate_m_per_km", ...}``; ``available: False`` with ``needs`` when the
-    log has no vertical acceleration or is logged under 20 Hz."""
+def road_check(base: Baseline, sse0: float, n_eff: int, progress=None, sim_log=None,
+               car_ov: dict | None = None, sensor_ov: dict | None = None,
+               al: pd.DataFrame | None = None) -> dict:
+    """The road check of the module docstring against the model ``sim_log`` (the extended
+    model's lap: ``car_ov``, ``sensor_ov`` its overrides, ``al`` its aligned frame; default
+    the baseline), so that what a fitted cause does to the vertical acceleration (a grade's
+    crests and dips) is not read as road: ``{"available", "rougher_than_model", "matters",
+    "iri_estimate_m_per_km", ...}``; ``available: False`` with ``needs`` when the log has no
+    vertical acceleration or is logged under 20 Hz."""
     say = progress or (lambda msg: None)
-    if ("az_mps2" not in base.measured or "az_mps2" not in base.model
+    car_ov, sensor_ov = dict(car_ov or {}), dict(sensor_ov or {})
+    model = base.model if sim_log is None else export_model(base, sim_log, sensor_ov)
+    if ("az_mps2" not in base.measured or "az_mps2" not in model
             or not np.isfinite(base.measured["az_mps2"].to_numpy(float)).any()
             or _band(base.rate_hz) is None):
         return {"available": False, "needs": NEEDS, "rougher_than_model": False, "matters": False}
-    out = {"available": True}
-    out.update(excess_vertical(base.measured, base.model, base.rate_hz))
+    out = {"available": True, "against": "extended model" if car_ov or sensor_ov else "baseline"}
+    out.update(excess_vertical(base.measured, model, base.rate_hz))
     out["rougher_than_model"] = bool(out["z"] > Z_ROUGH)
     out["matters"] = False
     if not out["rougher_than_model"]:
         return out
     say("road check: the laps on a rough road")
     band = out["band_hz"]
-    var_base = band_power(base.model["az_mps2"].to_numpy(float), base.rate_hz, band)
+    var_model = band_power(model["az_mps2"].to_numpy(float), base.rate_hz, band)
 
     def excess_of(log: pd.DataFrame):
-        exp = export_model(base, log, {})
-        return band_power(exp["az_mps2"].to_numpy(float), base.rate_hz, band) - var_base, exp
+        exp = export_model(base, log, sensor_ov)
+        return band_power(exp["az_mps2"].to_numpy(float), base.rate_hz, band) - var_model, exp
 
-    var_cal, _ = excess_of(_rough_lap(base, CALIBRATION_IRI))
+    var_cal, _ = excess_of(_rough_lap(base, CALIBRATION_IRI, car_ov))
     if var_cal <= 0 or out["excess_var_m2ps4"] <= 0:
         return out
     iri1 = float(min(max(CALIBRATION_IRI * math.sqrt(out["excess_var_m2ps4"] / var_cal), 0.05), 20.0))
-    var1, rough = excess_of(_rough_lap(base, iri1))
+    var1, rough = excess_of(_rough_lap(base, iri1, car_ov))
     iri = iri1
     if var1 > 0 and abs(iri1 - CALIBRATION_IRI) > 1e-3:
         # the power law excess_rms ~ IRI^b through the two laps
@@ -159,7 +172,7 @@ def road_check(base: Baseline, sse0: float, n_eff: int, progress=None) -> dict:
             iri = iri1 * (out["excess_var_m2ps4"] / var1) ** (0.5 / b)
     out["iri_estimate_m_per_km"] = float(min(max(iri, 0.05), 20.0))
     out["iri_simulated_m_per_km"] = iri1
-    eff = road_effect_sse(base, rough)
+    eff = road_effect_sse(base, rough, al)
     out["effect_sse"] = eff
     # the F-test of one added parameter whose effect on the lap is this SSE, against the
     # baseline's residual variance per effective sample
