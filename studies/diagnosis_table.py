@@ -36,6 +36,7 @@ from lmp2drake.analysis.logs.motec import read_motec_csv  # noqa: E402
 from lmp2drake.track.files import load_track  # noqa: E402
 
 SEED = 14_2026          # issue 14; fixed once, not tuned
+HELD_OUT_SEED = 18_1226  # session 7: a second draw, stated before it ran, after the changes its table drove
 N_DEFAULT = 20
 OUT_DEFAULT = ROOT / "studies" / "results" / "diagnosis_table"
 MAGNITUDE_TOL = 0.25    # of the deviation from nominal (the in-model tests' criterion)
@@ -129,7 +130,8 @@ def _pct(k: int, n: int) -> str:
     return f"{100.0 * k / n:.0f} % ({k}/{n})" if n else "n/a"
 
 
-def table(records: list[dict], label: str, commit: str, n_planned: int) -> tuple[str, dict]:
+def table(records: list[dict], label: str, commit: str, n_planned: int,
+          seed: int = SEED) -> tuple[str, dict]:
     n = len(records)
     correct = sum(r["score"]["correct"] for r in records)
     false = sum(r["score"]["false_attribution"] for r in records)
@@ -139,7 +141,7 @@ def table(records: list[dict], label: str, commit: str, n_planned: int) -> tuple
     by_class: dict[str, list] = {}
     for r in records:
         by_class.setdefault(r["case"]["class"], []).append(r)
-    summary = {"label": label, "commit": commit, "seed": SEED, "cases_done": n,
+    summary = {"label": label, "commit": commit, "seed": seed, "cases_done": n,
                "cases_planned": n_planned, "lap_s": 25.0,
                "share_named_correctly": correct / n if n else None,
                "share_false_attribution": false / n if n else None,
@@ -155,7 +157,7 @@ def table(records: list[dict], label: str, commit: str, n_planned: int) -> tuple
                                 "false_attribution": sum(r["score"]["false_attribution"] for r in v)}
                             for k, v in sorted(by_class.items())}}
     lines = [f"# Diagnosis on hidden cases ({label})", "",
-             f"Commit {commit}, seed {SEED}, {n} of {n_planned} cases done, 25 s truth laps "
+             f"Commit {commit}, seed {seed}, {n} of {n_planned} cases done, 25 s truth laps "
              "(studies/diagnosis_table.py).", "",
              "| figure | value |", "|---|---|",
              f"| named correctly | {_pct(correct, n)} |",
@@ -206,6 +208,8 @@ def main(argv=None) -> int:
     ap.add_argument("--shard", default="0/1",
                     help="K/N: run only the cases whose index is K mod N (N processes share "
                          "one folder; each case is written by one of them)")
+    ap.add_argument("--seed", type=int, default=SEED,
+                    help=f"the draw's seed (default {SEED}, the table's; another gives held-out cases)")
     ap.add_argument("--cases", default=None,
                     help="comma-separated case numbers (e.g. 01,02,10): run only these")
     a = ap.parse_args(argv)
@@ -228,7 +232,7 @@ def main(argv=None) -> int:
     if a.table_only:
         _write_table(a, cases_dir, commit)
         return 0
-    cases = draw_cases(a.n, SEED)
+    cases = draw_cases(a.n, a.seed)
     (a.out / "cases.json").write_text(json.dumps(cases, indent=1))
     track = load_track("zwartkops")
     mine = [c for i, c in enumerate(cases) if i % shard_n == shard_k]
@@ -267,7 +271,7 @@ def _write_table(a, cases_dir: Path, commit: str) -> None:
         dg = r["diagnosis"]
         r["score"] = score(r["case"], {"verdict": dg["verdict"], "causes": [
             dict(c, evidence={"winner": c["winner"]}) for c in dg["causes"]]})
-    md, summary = table(ok, a.label, commit, a.n)
+    md, summary = table(ok, a.label, commit, a.n, a.seed)
     summary["failed_cases"] = [r["case"]["id"] for r in done if "score" not in r]
     (a.out / "table.md").write_text(md)
     (a.out / "table.json").write_text(json.dumps({"summary": summary, "cases": ok},
