@@ -132,3 +132,31 @@ def test_a_fitted_grade_is_not_read_as_road(tmp_path):
     r = road_check(base, sse0, n_eff, sim_log=ext, car_ov=grade, al=al)
     assert r["available"] and r["against"] == "extended model"
     assert not r["rougher_than_model"], r
+
+
+def test_a_failed_rough_road_lap_leaves_the_verdict_to_the_rest(tmp_path, monkeypatch):
+    """A rough measured road (IRI 2.0) whose rough-road model lap fails: the check still
+    reports the measured excess (rougher than the model's), records why it could not finish,
+    and does not say the road matters, so the verdict is the rest of the diagnosis's; the
+    diagnosis does not end. Two 25 s simulations."""
+    import sys
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from hidden_effects import CAR, _track, make_measured
+
+    from lmp2drake.analysis.diagnose import road as road_mod
+    from lmp2drake.analysis.diagnose.residuals import objective, simulate_baseline
+    from lmp2drake.analysis.logs.motec import read_motec_csv
+
+    rough = read_motec_csv(make_measured(tmp_path, {}, 5, 25.0, road="iri:2.0", name="rough"))
+    base = simulate_baseline(rough, CAR, _track(), {}, None)
+    sse0, n_eff = objective(base.al)
+    monkeypatch.setattr(road_mod, "model_lap", lambda **kw: SimpleNamespace(
+        status="failed", failure="the car left the track at 412 m", log=None))
+    r = road_check(base, sse0, n_eff)
+    assert r["available"] and r["rougher_than_model"], r
+    assert not r["matters"]
+    assert "IRI 1 m/km failed: the car left the track at 412 m" in r["failed"]
+    assert "iri_estimate_m_per_km" not in r

@@ -145,6 +145,10 @@ def report_md(r: dict, out: Path) -> str:
                              f"{road['iri_estimate_m_per_km']:.1f} m/km, whose effect on the lap has "
                              f"p = {road['effect_p_value']:.2g}"
                              + (" (it matters)." if road["matters"] else " (it does not matter)."))
+            if road.get("failed"):
+                lines.append(f"The road is rougher than the model's, but the check could not "
+                             f"finish ({road['failed']}): its effect on the lap is not known and "
+                             "the verdict does not account for it.")
         lines.append("")
     if r["unavailable_causes"]:
         lines += ["## Causes not tried", "", "| cause | unavailable |", "|---|---|"]

@@ -180,17 +180,29 @@ def export_model(base: Baseline, sim_log: pd.DataFrame, sensor_ov: Mapping[str, 
     return export_log(sim_log, rate_hz=base.rate_hz, noise=False, params=_logger(sensor_ov))
 
 
+def _on_grid(base: Baseline, al: pd.DataFrame, series) -> np.ndarray:
+    """``series(al, channel)`` (SI) of each objective channel divided by its tolerance and
+    interpolated onto the baseline's distance grid, concatenated in the objective's order
+    (a frame that ends short holds its last value)."""
+    s0 = base.al["s_m"].to_numpy()
+    s = al["s_m"].to_numpy()
+    parts = [np.interp(s0, s, series(al, c) / tol)
+             for c, tol in objective_channels(base.al).items()
+             if f"meas_{c}" in al and f"meas_{c}" in base.al]
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
 def residual(base: Baseline, al: pd.DataFrame) -> np.ndarray:
     """Tolerance-normalised residual (measured - model) of the objective channels on the
     baseline's distance grid (a model that ends short holds its last residual)."""
-    s0 = base.al["s_m"].to_numpy()
-    s = al["s_m"].to_numpy()
-    parts = []
-    for c, tol in objective_channels(base.al).items():
-        if f"meas_{c}" in al and f"meas_{c}" in base.al:
-            r = (al[f"meas_{c}"].to_numpy() - al[f"model_{c}"].to_numpy()) / tol
-            parts.append(np.interp(s0, s, r))
-    return np.concatenate(parts) if parts else np.zeros(0)
+    return _on_grid(base, al, lambda a, c: a[f"meas_{c}"].to_numpy() - a[f"model_{c}"].to_numpy())
+
+
+def model_difference(base: Baseline, al_a: pd.DataFrame, al_b: pd.DataFrame) -> np.ndarray:
+    """Tolerance-normalised difference (model a - model b) of two aligned frames' model
+    channels on the baseline's distance grid, in :func:`residual`'s layout: what one model
+    change does to the lap, measured like the objective (``r_b - r_a``)."""
+    return residual(base, al_b) - residual(base, al_a)
 
 
 def _key(car_ov: Mapping[str, float]) -> tuple:

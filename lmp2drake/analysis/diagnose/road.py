@@ -49,7 +49,7 @@ from lmp2drake.analysis.diagnose.residuals import (
     Baseline,
     align_model,
     export_model,
-    objective_channels,
+    model_difference,
 )
 from lmp2drake.core.units import GRAVITY
 
@@ -104,29 +104,25 @@ def excess_vertical(measured: pd.DataFrame, model: pd.DataFrame, rate_hz: float)
             "z": excess / se if se > 0 else 0.0}
 
 
+class RoadLapFailed(RuntimeError):
+    """A model lap on a rough road failed: the road check is recorded as failed."""
+
+
 def _rough_lap(base: Baseline, iri: float, car_ov: dict) -> pd.DataFrame:
     res = model_lap(car=base.car, track=base.track, overrides=dict(base.overrides) | dict(car_ov),
                     duration_s=base.duration_s, road=f"iri:{iri:.4g}", road_seed=ROAD_SEED)
     if res.status != "ok":
-        raise RuntimeError(f"road check: the lap on iri:{iri:.4g} failed: {res.failure}")
+        raise RoadLapFailed(f"the model lap on a road of IRI {iri:.3g} m/km failed: {res.failure}")
     return res.log
 
 
 def road_effect_sse(base: Baseline, rough_model: pd.DataFrame, al: pd.DataFrame | None = None) -> float:
     """Normalised SSE of the rough-road model lap against the smooth model's (``al``, an
     aligned frame, default the baseline's), over the objective channels on the baseline's
-    grid."""
-    al0 = base.al if al is None else al
-    ar = align_model(base.measured, rough_model)
-    s0 = base.al["s_m"].to_numpy()
-    tot = 0.0
-    for c, tol in objective_channels(base.al).items():
-        if f"model_{c}" in ar and f"model_{c}" in al0:
-            r = np.interp(s0, ar["s_m"].to_numpy(), ar[f"model_{c}"].to_numpy())
-            m = np.interp(s0, al0["s_m"].to_numpy(), al0[f"model_{c}"].to_numpy())
-            d = (r - m) / tol
-            tot += float(d @ d)
-    return tot
+    grid (:func:`.residuals.model_difference`)."""
+    d = model_difference(base, base.al if al is None else al,
+                         align_model(base.measured, rough_model))
+    return float(d @ d)
 
 
 def road_check(base: Baseline, sse0: float, n_eff: int, progress=None, sim_log=None,
@@ -159,11 +155,19 @@ def road_check(base: Baseline, sse0: float, n_eff: int, progress=None, sim_log=N
         exp = export_model(base, log, sensor_ov)
         return band_power(exp["az_mps2"].to_numpy(float), base.rate_hz, band) - var_model, exp
 
-    var_cal, _ = excess_of(_rough_lap(base, CALIBRATION_IRI, car_ov))
-    if var_cal <= 0 or out["excess_var_m2ps4"] <= 0:
+    try:
+        var_cal, _ = excess_of(_rough_lap(base, CALIBRATION_IRI, car_ov))
+        if var_cal <= 0 or out["excess_var_m2ps4"] <= 0:
+            return out
+        iri1 = float(min(max(CALIBRATION_IRI * math.sqrt(out["excess_var_m2ps4"] / var_cal), 0.05),
+                         20.0))
+        var1, rough = excess_of(_rough_lap(base, iri1, car_ov))
+    except RoadLapFailed as exc:
+        # the measured excess stands, its effect on the lap is not known: the verdict is left
+        # to the rest of the diagnosis and the report says the check could not finish
+        out["failed"] = str(exc)
+        say(f"road check: {exc}")
         return out
-    iri1 = float(min(max(CALIBRATION_IRI * math.sqrt(out["excess_var_m2ps4"] / var_cal), 0.05), 20.0))
-    var1, rough = excess_of(_rough_lap(base, iri1, car_ov))
     iri = iri1
     if var1 > 0 and abs(iri1 - CALIBRATION_IRI) > 1e-3:
         # the power law excess_rms ~ IRI^b through the two laps
