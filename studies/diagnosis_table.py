@@ -110,7 +110,9 @@ def run_case(case: dict, track) -> dict:
                                      "sse_drop_pct": c["evidence"]["sse_drop_pct"],
                                      "step": c["evidence"].get("step"),
                                      "delta_aic": c["evidence"].get("delta_aic"),
-                                     "tested_on": c["evidence"].get("tested_on")}
+                                     "tested_on": c["evidence"].get("tested_on"),
+                                     "held_free": c["evidence"].get("fitted_with_held_free"),
+                                     "dropped": c["evidence"].get("dropped")}
                                     for c in d.get("causes", [])],
                          "gain_pct": d.get("gain_pct"), "rms_before": d.get("rms_before"),
                          "rms_after": d.get("rms_after"),
@@ -119,8 +121,10 @@ def run_case(case: dict, track) -> dict:
                          "road": d.get("road"),
                          # what the forward selection saw: each step's gate and screening
                          "driver_gate": d.get("driver_gate"),
-                         "screening_steps": [[{"name": c["name"],
-                                               "predicted_sse_drop": c["predicted_sse_drop"]}
+                         "screening_steps": [[{k: c[k] for k in (
+                                                  "name", "predicted_sse_drop",
+                                                  "linear_drop_held_fixed",
+                                                  "linear_drop_held_free") if k in c}
                                               for c in step]
                                              for step in d.get("screening_steps") or []]}}
     return rec

@@ -110,3 +110,20 @@ def test_screening_start_follows_the_residual_vectors_not_the_sse_surface():
     assert gn_start(e, pts, sc, 0.5)[0] == pytest.approx(0.91, abs=1e-12)
     lin = [_pt(u, [10.0 * (u - 0.95), -4.0 * (u - 0.95)]) for u in (1.0, 1.1, 0.9)]
     assert gn_start(e, lin, sc, 0.5)[0] == pytest.approx(0.95, abs=1e-12)
+
+
+def test_the_residuals_own_effective_sample_count():
+    """White noise has tau = 1 (n_eff = N); an AR(1) residual with rho = 0.9 per 2 m sample
+    (a correlation length of about 20 m) has tau = (1 + rho) / (1 - rho) = 19, so two such
+    channels of 20000 samples count as about 2 x 20000 / 19 = 2105 (within 15 %: the sum is
+    truncated and the series finite)."""
+    from lmp2drake.analysis.diagnose.identifiability import residual_effective_samples
+
+    rng = np.random.default_rng(3)
+    white = rng.normal(size=40000)
+    assert residual_effective_samples(white, 2) == pytest.approx(40000, rel=0.1)
+    e = rng.normal(size=(2, 20000))
+    ar = np.zeros_like(e)
+    for i in range(1, e.shape[1]):
+        ar[:, i] = 0.9 * ar[:, i - 1] + e[:, i]
+    assert residual_effective_samples(ar.ravel(), 2) == pytest.approx(2 * 20000 / 19, rel=0.15)

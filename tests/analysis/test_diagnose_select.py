@@ -47,6 +47,24 @@ def _winner(d, name):
 
 
 @pytest.mark.slow
+def test_a_mass_masked_by_more_power_is_found_with_the_power_free(tmp_path):
+    """Truth: engine torque x1.085 and 33 kg more mass (the session-7 held-out case 17, on
+    another noise and nuisance seed), 25 s. On the straights the two look like x1.05-1.06 of
+    power, which the engine fit takes alone; more mass on top of that held value makes the
+    straights worse and screens no drop. Correct answer: winners exactly {engine_power,
+    mass}: mass fitted with the engine free (diagnose/masked.py), engine within 25 % of its
+    deviation and mass within 50 % of its 33 kg (the mass trades against the power)."""
+    d = _diagnose(tmp_path, {"engine_power": {"powertrain.torque_scale": 1.085},
+                             "mass": {"chassis.added_mass_kg": 33.0}}, seed=31, duration_s=25.0)
+    assert set(d["winners"]) == {"engine_power", "mass"}, d["winners"]
+    eng = _winner(d, "engine_power")["parameters"]["powertrain.torque_scale"]["value"]
+    mass = _winner(d, "mass")["parameters"]["chassis.added_mass_kg"]["value"]
+    assert abs(eng - 1.085) <= 0.25 * 0.085, eng
+    assert abs(mass - 33.0) <= 0.5 * 33.0, mass
+    assert d["verdict"] == "explained", d["why"]
+
+
+@pytest.mark.slow
 def test_grip_and_drag_are_both_found_and_nothing_else(tmp_path):
     """Truth: mu x0.85 and Cd x1.18 (times the +-1 % Cd nuisance). Correct answer: winners
     exactly {tyre_grip, drag}, each significant on its own step (p < P_SIGNIFICANT) and

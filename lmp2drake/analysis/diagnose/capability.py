@@ -592,6 +592,13 @@ def driver_section(base, measured: pd.DataFrame, result: dict) -> dict:
         named.append(entry)
     v = driver_verdict(fm, fb, named, ref)
     out = {"driver": v}
+    rough = bool((result.get("road") or {}).get("matters"))
+    if rough and v["driver_explains"]:
+        # a road rougher than the model's changes the lap too: the driver fitted on the smooth
+        # road may stand in for it as a car cause may (ranking.verdict)
+        v["driver_explains"] = False
+        v.pop("summary", None)
+        v["not_driver_because"] = "the road is rougher than the model's and that changes the lap"
     if v["driver_explains"] and result.get("verdict") not in (None, "no_significant_discrepancy"):
         out["verdict_car_only"] = result["verdict"]
         out["verdict"] = "driver"
@@ -664,21 +671,39 @@ def driver_gate(base, measured: pd.DataFrame):
 
 
 def driver_choices_moved(base, held, fitted_log: pd.DataFrame) -> dict:
-    """Whether a fitted driver nuisance moves our driver's own choices (:func:`choices_differ`
-    of the fitted driver's lap against the held model's lap: the envelope used, the brake
-    points, the apex speeds). A driver fit that wins on the SSE without moving any choice
-    beyond its tolerance has fitted the lap's roughness, or a car cause's transient, not a
-    driver (the issue-14 table's case 02, rear grip x0.938: the fractions moved 1-2 % and
-    took the lap before ``tyre_balance``)."""
+    """Whether a fitted driver nuisance moves our driver's own choices (:func:`choices_differ`:
+    the envelope used, the brake points, the apex speeds): ``moved`` when the fitted
+    driver's lap differs from the held model's beyond the tolerances, or when it accounts
+    for the measured driver's choices (the measured lap's choices differ from the held
+    model's and not from the fitted driver's). A driver fit that wins on the SSE without
+    doing either has fitted the lap's roughness, or a car cause's transient, not a driver
+    (the issue-14 table's case 02, rear grip x0.938: the fractions moved 1-2 % and took the
+    lap before ``tyre_balance``; the measured apex speeds stayed 0.3 m/s from the fit's).
+    The second way is for a driver whose choices differ from ours by little more than the
+    tolerances (the session-7 held-out case 13: apex speeds 0.27 m/s from ours; the fit
+    moved them 0.15 m/s, under the 0.25 m/s tolerance, and wind at its range end took the
+    lap instead)."""
     from lmp2drake.analysis.diagnose.residuals import export_model
 
     kw = _geometry(base)
     ff = capability_features(export_model(base, fitted_log, held.sensor), base.track, **kw)
-    cmp = compare_capability(ff, _held_features(base, held, kw))
-    return {"moved": choices_differ(cmp),
+    fh = _held_features(base, held, kw)
+    cmp = compare_capability(ff, fh)
+    cache = base.__dict__.setdefault("_measured_features", {})
+    if id(base.measured) not in cache:
+        cache.clear()
+        cache[id(base.measured)] = capability_features(base.measured, base.track, **kw)
+    fm = cache[id(base.measured)]
+    to_fit, to_held = compare_capability(fm, ff), compare_capability(fm, fh)
+    accounts = choices_differ(to_held) and not choices_differ(to_fit)
+    return {"moved": bool(choices_differ(cmp) or accounts),
+            "accounts_for_measured_choices": bool(accounts),
             "capability_used_vs_held": cmp["mean_capability_used_vs_baseline"],
             "brake_point_shift_m": cmp["mean_brake_point_shift_m"],
-            "apex_speed_diff_mps": cmp["mean_abs_apex_speed_diff_mps"]}
+            "apex_speed_diff_mps": cmp["mean_abs_apex_speed_diff_mps"],
+            "measured_vs_fit": {"capability_used": to_fit["mean_capability_used_vs_baseline"],
+                                "brake_point_shift_m": to_fit["mean_brake_point_shift_m"],
+                                "apex_speed_diff_mps": to_fit["mean_abs_apex_speed_diff_mps"]}}
 
 
 def driver_suspected(measured_features: dict, model_features: dict) -> dict:

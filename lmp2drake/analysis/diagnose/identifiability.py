@@ -254,6 +254,36 @@ def nuisance_shifts(base: Baseline, jm: "JointModel", best: Point, J: np.ndarray
     return np.column_stack(cols)
 
 
+def residual_effective_samples(r: np.ndarray, n_channels: int) -> float:
+    """The effective sample count of a residual from its own autocorrelation: over the
+    ``n_channels`` equal parts of ``r`` (one per objective channel, on the distance grid),
+    the sum of N / tau, tau = 1 + 2 sum_k rho_k over the lags up to the first pair of lags
+    whose autocorrelations sum below zero (Geyer's initial positive sequence). A residual
+    correlated over 20 m on a 2 m grid gives tau about 10, as :data:`CORRELATION_M` assumes;
+    a model error left along the lap gives more."""
+    total = 0.0
+    for x in np.array_split(np.asarray(r, float), max(int(n_channels), 1)):
+        n = len(x)
+        if n < 8:
+            total += n
+            continue
+        y = x - x.mean()
+        f = np.fft.rfft(y, 2 * n)
+        acf = np.fft.irfft(f * np.conj(f))[:n]
+        if acf[0] <= 0:
+            total += n
+            continue
+        rho = acf / acf[0]
+        tau = 1.0
+        for k in range(1, n - 1, 2):
+            pair = rho[k] + rho[k + 1]
+            if pair < 0:
+                break
+            tau += 2.0 * pair
+        total += n / max(tau, 1.0)
+    return float(total)
+
+
 def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
     """The joint refit of ``winners`` (their theta updated in place), the covariance, the
     per-cause correlations, profiles and identifiability. Returns the joint report and the
@@ -272,6 +302,12 @@ def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
     scale = jm.scale()
     cov_s = covariance(J, best.sse, n_eff)
     sd_s = np.sqrt(np.maximum(np.diag(cov_s), 0.0))
+    # the same covariance on the residual's own effective sample count, where it is smaller
+    # than the 20 m correlation length gives (a model error left along the lap): the
+    # uncertainty reported is the larger (docs/diagnosis.md, session 8)
+    n_res = residual_effective_samples(best.r, max(len(best.r) // max(len(base.al), 1), 1))
+    n_unc = min(float(n_eff), max(n_res, k + 2.0))
+    sd_rc = sd_s * math.sqrt(max(n_eff - k, 1) / max(n_unc - k, 1.0))
     say("nuisance shifts (mass, drag)")
     sd_n = np.sqrt(np.sum(nuisance_shifts(base, jm, best, J) ** 2, axis=1))
     for w, th in zip(winners, jm.thetas(best.u)):
@@ -286,12 +322,13 @@ def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
         entry = {"name": e.name, "parameters": {}, "correlation": [[float(x) for x in r] for r in corr],
                  "identifiable": True}
         sig_stat = _sigmas(e, w["theta"], sd, scale[sl])
+        sig_rc = _sigmas(e, w["theta"], sd_rc[sl], scale[sl])
         sig_n = _sigmas(e, w["theta"], sd_n[sl], scale[sl])
         for i, p in enumerate(e.fitted):
             entry["parameters"][p.key] = {
                 "value": w["theta"][p.key],
-                "sigma": math.hypot(sig_stat[p.key], sig_n[p.key]),
-                "sigma_statistical": sig_stat[p.key], "sigma_nuisance": sig_n[p.key]}
+                "sigma_statistical": sig_stat[p.key], "sigma_nuisance": sig_n[p.key],
+                "sigma_residual_correlation": sig_rc[p.key]}
         if e.target == "driver":
             # a nuisance: its covariance is reported, its trade-offs with the fractions
             # are not searched (5 parameters; the car causes are what the report is for)
@@ -324,9 +361,22 @@ def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
                 "note": ("parameter sets along this line fit the lap within Delta chi2 = 1 "
                          "plus twice the simulation's roughness"),
             }
+            for p in e.fitted:      # the family's half-width: a profile interval
+                lo, hi = rng[p.key]
+                entry["parameters"][p.key]["sigma_family"] = 0.5 * (hi - lo)
         if not entry["identifiable"]:
             entry["separating_channels"] = list(SEPARATING_CHANNELS.get(e.name, ()))
+        for p in e.fitted:
+            # the reported 1-sigma: the largest statistical estimate (the covariance on the
+            # 20 m correlation length, on the residual's own, the profile, the family's
+            # half-width), with the nuisances' shift in quadrature
+            q = entry["parameters"][p.key]
+            est = [q["sigma_statistical"], q["sigma_residual_correlation"]] + [
+                q[key] for key in ("sigma_profile", "sigma_family")
+                if key in q and math.isfinite(q[key])]
+            q["sigma"] = math.hypot(max(est), q["sigma_nuisance"])
         per_cause.append(entry)
     return {"causes": per_cause, "sse": best.sse, "k": k, "point": best,
+            "n_effective_residual": n_res, "n_effective": n_eff,
             "correlation": [[float(x) for x in r] for r in
                             (cov_s / np.outer(np.maximum(sd_s, 1e-300), np.maximum(sd_s, 1e-300)))]}

@@ -29,13 +29,18 @@ Algorithm (docs/diagnosis.md); each stage has its own module:
    only when it is significant itself: the F-test of the extended model against the
    previous one at ``P_SIGNIFICANT`` with the effective sample count (residuals are
    correlated over ``CORRELATION_M``) and a lower AIC. Stops when nothing significant is left
-   or at ``MAX_CAUSES``. Where the capability gate (:func:`.capability.driver_gate`) finds
+   or at ``MAX_CAUSES``. From the second step, a car cause the held ones mask (its
+   linearised drop with the held causes free at least twice its drop with them held,
+   :mod:`.masked`) is also fitted with the held causes free; after a refit each held cause
+   must still be significant beside the others (``ranking.backward_check``). Where the capability gate (:func:`.capability.driver_gate`) finds
    the measured car's responses equal to the current model's and the driver's choices not,
    the driver's limit fractions and preview (``effects.DRIVER_NUISANCE``) are fitted beside
    that step's causes and compete on the same test.
 5. **Joint refit and uncertainty** (:mod:`.identifiability`). The winners are refitted
    together from their sequential values; a fresh Jacobian there gives each parameter's
-   1-sigma (covariance scaled by the residual variance per effective sample), each cause's
+   1-sigma (the largest of the covariance scaled by the residual variance per effective
+   sample, the same on the residual's own effective sample count, the profile and the
+   family's half-width; the nuisances' shift in quadrature), each cause's
    correlation matrix and a profile check; a trade-off (|correlation| > 0.9 or a flat
    profile) is reported as ``identifiable: false`` with the family of solutions and the
    channels that would separate them.

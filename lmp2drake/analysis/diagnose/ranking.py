@@ -32,13 +32,15 @@ from lmp2drake.analysis.diagnose.residuals import (
     Baseline,
     discrepancies,
     discrepancy_sse,
+    evaluate,
     residual,
     residual_structure,
     where_gained,
 )
-from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen
+from lmp2drake.analysis.diagnose.masked import fit_masked, held_jacobian, masked_candidates
+from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen, significant_drop
 from lmp2drake.analysis.diagnose.surface import Point, u_of
-from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect
+from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, get_effect
 
 
 def f_test(sse0: float, sse1: float, k: int, n_eff: int) -> float:
@@ -147,6 +149,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     held = baseline_held(base)
     sse_prev, k_prev = sse0, 0
     winners, tried, screenings, gates = [], [], [], []
+    J_held = None       # the held causes' Jacobian at the held model (.masked)
     for step in range(MAX_CAUSES):
         say(f"screening (step {step + 1})")
         scr = screen(base, say, held)
@@ -154,6 +157,17 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                             "theta": c["theta"]} for c in scr])
         fits = fit_candidates(base, scr, sse0, n_eff, say, held,
                               MAX_FITTED if step == 0 else MAX_FITTED_LATER)
+        if winners and DRIVER_NUISANCE.name not in held.names:
+            # causes the held ones mask (.masked): fitted with the held causes free
+            if J_held is None:
+                J_held = held_jacobian(base, winners, held)
+            for row, drops in masked_candidates(scr, J_held, significant_drop(held)):
+                fm = fit_masked(base, winners, held, row, drops, say)
+                fits.append(_scored(fm, get_effect(row["name"]), sse0, n_eff))
+            fits.sort(key=lambda f: f["sse"])
+            screenings[-1] = [dict(c, **{k: r[k] for k in ("linear_drop_held_fixed",
+                                                             "linear_drop_held_free") if k in r})
+                              for c, r in zip(screenings[-1], scr)]
         if driver_gate is not None and DRIVER_NUISANCE.name not in held.names:
             gate = driver_gate(held)
             gates.append(dict(gate, step=step + 1, held=list(held.names)))
@@ -179,27 +193,78 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
         if best is None:
             break
         say(f"accepted {best['name']} (p = {best['p_step']:.2g}, dAIC = {best['delta_aic_step']:.1f})")
+        if best.get("held_free"):
+            # fitted with the held causes free: their new values are the extended model's
+            for w, th in zip(winners, best["held_refitted"]):
+                w["theta"] = th
+                w["sensor" if w["effect"].target == "sensor" else "car"] = dict(th)
         winners.append(best)
         sse_prev, k_prev = best["sse"], k_prev + best["k"]
         car, sensor = dict(held.car), dict(held.sensor)
         (sensor if best["effect"].target == "sensor" else car).update(best["theta"])
+        if best.get("held_free"):
+            car, sensor = (dict(x) for x in best["overrides"])
         al, log = best["al"], best["sim_log"]
-        if len(winners) > 1 and step + 1 < MAX_CAUSES:
+        J_held = best.get("jacobian")       # at the extended model, or None: computed when needed
+        if len(winners) > 1 and step + 1 < MAX_CAUSES and not best.get("held_free"):
             # The causes held so far refitted with the new one before the next screening:
             # a cause fitted alone took part of a cause found later (mass + grade, the
             # issue-14 table's case 01: mass 71.5 kg for 59.4 held beside the grade left a
             # residual that drag, 0.984, was accepted for at the third step).
             say("refit of " + " + ".join(w["name"] for w in winners))
             jm = JointModel([w["effect"] for w in winners])
-            pt, _ = joint_fit(base, jm, jm.u_of([w["theta"] for w in winners]))
+            pt, J = joint_fit(base, jm, jm.u_of([w["theta"] for w in winners]))
             if pt.sse < sse_prev:
                 for w, th in zip(winners, jm.thetas(pt.u)):
                     w["theta"] = th
                     w["sensor" if w["effect"].target == "sensor" else "car"] = dict(th)
                 car, sensor = jm.overrides(pt.u)
                 al, log, sse_prev = pt.al, pt.log, pt.sse
-        held = Held(car, sensor, al, log, held.names + (best["name"],))
+            J_held = J      # joint_fit's Jacobian is at the point it returns (this model)
+        if len(winners) > 1 and (best.get("held_free") or J_held is not None):
+            # the held causes moved (a refit): each must still be significant beside the others
+            gone, state = backward_check(base, winners, car, sensor, (al, log, sse_prev), k_prev,
+                                         n_eff, say)
+            if gone:
+                car, sensor, (al, log, sse_prev), k_prev = state
+                winners = [w for w in winners if w not in gone]
+                J_held = None
+        held = Held(car, sensor, al, log, tuple(w["name"] for w in winners))
     return winners, tried, screenings, gates
+
+
+def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict, now: tuple,
+                   k_now: int, n_eff: int, progress=None):
+    """Each held cause but the newest (accepted on its own test just now), after a refit moved
+    their values: removed when it is no longer relevant (:data:`MIN_RELEVANT_FRACTION` at its
+    new value) or no longer significant beside the others, by the F-test of the extended
+    model against the same model with that cause at nominal and the others at their values
+    (one simulation; the others not refitted, so the SSE without it is an upper bound and a
+    cause removed by it is not significant a fortiori). ``now``: (aligned frame, simulated
+    log, SSE) of the extended model (``car``, ``sensor`` its overrides, ``k_now`` parameters).
+    Returns (the removed winners, each with ``dropped``: why; the model without them as
+    (car, sensor, (al, log, sse), k))."""
+    say = progress or (lambda msg: None)
+    gone = []
+    al, log, sse = now
+    for w in list(winners[:-1]):
+        k = len(w["effect"].fitted)
+        keys = [p.key for p in w["effect"].fitted]
+        car_wo = {key: v for key, v in car.items() if key not in keys}
+        sensor_wo = {key: v for key, v in sensor.items() if key not in keys}
+        rel = relevance(w["effect"], w["theta"])
+        al_wo, sse_wo, log_wo = evaluate(base, car_wo, sensor_wo)
+        p = f_test(sse_wo, sse, k, n_eff - (k_now - k))
+        d_aic = aic(sse, k_now, n_eff) - aic(sse_wo, k_now - k, n_eff)
+        if rel >= MIN_RELEVANT_FRACTION and p < P_SIGNIFICANT and d_aic < 0.0:
+            continue
+        w["dropped"] = {"relevance": rel, "p_value": p, "delta_aic": d_aic,
+                        "sse_with": sse, "sse_without": sse_wo,
+                        "beside": [x["name"] for x in winners if x is not w and x not in gone]}
+        say(f"removed {w['name']}: beside the others after the refit, relevance {rel:.3f}, p = {p:.2g}")
+        gone.append(w)
+        car, sensor, al, log, sse, k_now = car_wo, sensor_wo, al_wo, log_wo, sse_wo, k_now - k
+    return gone, (car, sensor, (al, log, sse), k_now)
 
 
 def joint_refit(base: Baseline, winners: list[dict], sse0: float, n_eff: int, progress=None):
@@ -244,6 +309,8 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
             if win and e.name in jc:
                 jp = jc[e.name]["parameters"][p.key]
                 for src, dst in (("sigma_profile", "uncertainty_profile"),
+                                 ("sigma_family", "uncertainty_family"),
+                                 ("sigma_residual_correlation", "uncertainty_residual_correlation"),
                                  ("sigma_statistical", "uncertainty_statistical"),
                                  ("sigma_nuisance", "uncertainty_nuisance")):
                     if src in jp:
@@ -263,6 +330,8 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
                          "delta_aic": f["delta_aic_step"], "p_value": f["p_step"],
                          "p_value_vs_baseline": f["p_value"],
                          "significant": f["significant"], "winner": win,
+                         "fitted_with_held_free": bool(f.get("held_free")),
+                         "dropped": f.get("dropped"),
                          "signature": e.signature,
                          "simulations": len(f["history"]) if e.target != "sensor" else 0}}
         if win and e.name in jc:
@@ -345,10 +414,26 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
         why.append("the joint gain is not significant")
     step = float(base.al["s_m"].iloc[1] - base.al["s_m"].iloc[0]) if len(base.al) > 1 else 2.0
     worse = worse_channels(errors, sum(len(w["effect"].fitted) for w in winners), len(base.al), step)
+    # Conditions that forbid any named explanation, even a partial one (each also a reason
+    # in ``why``). A fit that makes an objective channel worse explains nothing: it trades
+    # one channel's structure against the others (session 6: rear grip x0.938, whose SSE is
+    # a needle at the truth, got wind at 4 m/s, -17 % SSE from the hairpin's steering, with
+    # speed 12 % and ax 18 % worse, and was called partially explained by it). A road
+    # rougher than the model's that changes the lap: the causes fitted on the smooth road
+    # may stand in for it.
+    forbid = []
     for w in worse:
         pw = f", p = {w['p_value_worse']:.2g}" if w.get("p_value_worse") is not None else ""
-        why.append(f"{w['channel']} made worse: model-part RMS {w['rms_model_before']:.3g} -> "
-                   f"{w['rms_model_after']:.3g} (allowed rise {w['allowed_rise']:.3g}{pw})")
+        forbid.append(f"{w['channel']} made worse: model-part RMS {w['rms_model_before']:.3g} -> "
+                      f"{w['rms_model_after']:.3g} (allowed rise {w['allowed_rise']:.3g}{pw})")
+    if road and road.get("matters"):
+        forbid.append(f"the road is rougher than the model's: vertical acceleration "
+                      f"{road['excess_g']:.3f} g RMS beyond the model's in {road['band_hz'][0]:g}-"
+                      f"{road['band_hz'][1]:g} Hz (IRI about {road['iri_estimate_m_per_km']:.1f} m/km), "
+                      f"which changes the lap significantly (p = {road['effect_p_value']:.1g}); the "
+                      "catalogue has no road roughness, so the causes fitted on the smooth road may "
+                      "stand in for it")
+    why += forbid
     # Localised or autocorrelated structure counts where the fit did not halve the residual
     # RMS there (over the whole lap for autocorrelation): what a right cause leaves behind is
     # the simulation's roughness (the driver's steering at the limit: 2 deg RMS in the
@@ -380,21 +465,9 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
             where = ": " + ", ".join(f"{g['segment']} ({g['s_start_m']:.0f}-{g['s_end_m']:.0f} m)"
                                      for g in f["segments"])
         why.append(f"structure left in {f['channel']}: {f['kind']}{where}")
-    # A fit that makes an objective channel worse explains nothing, not even in part: it
-    # trades one channel's structure against the others (session 6: rear grip x0.938, whose
-    # SSE is a needle at the truth, got wind at 4 m/s, -17 % SSE from the hairpin's steering,
-    # with speed 12 % and ax 18 % worse, and was called partially explained by it).
-    rough = bool(road and road.get("matters"))
-    if rough:
-        why.append(f"the road is rougher than the model's: vertical acceleration "
-                   f"{road['excess_g']:.3f} g RMS beyond the model's in {road['band_hz'][0]:g}-"
-                   f"{road['band_hz'][1]:g} Hz (IRI about {road['iri_estimate_m_per_km']:.1f} m/km), "
-                   f"which changes the lap significantly (p = {road['effect_p_value']:.1g}); the "
-                   "catalogue has no road roughness, so the causes fitted on the smooth road may "
-                   "stand in for it")
     if not why:
         v = "explained"
-    elif significant and sse_disc_after < sse_disc_before and not worse and not rough:
+    elif significant and sse_disc_after < sse_disc_before and not forbid:
         v = "partially_explained"
     else:
         v = "unexplained"

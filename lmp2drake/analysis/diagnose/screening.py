@@ -165,6 +165,14 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
     return out
 
 
+def significant_drop(held: Held) -> float:
+    """The smallest SSE drop a one-parameter cause would need to be significant on the held
+    model (the F-test at :data:`P_SIGNIFICANT` on its effective sample count)."""
+    sse_h, n_h = objective(held.al)
+    fc = float(fdist.isf(P_SIGNIFICANT, 1, max(n_h - 1, 1)))
+    return fc * sse_h / (max(n_h - 1, 1) + fc)
+
+
 #: A (docs/assumptions.d/diagnosis.md): a car cause whose probes are both worse than
 #: nominal but whose quadratic puts a drop between them of at least this share of the best
 #: prediction gets one more simulation there (see :func:`_verify_between_probes`).
@@ -184,10 +192,7 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
     best = max((r["predicted_sse_drop"] for r in rows), default=0.0)
     if best <= 0.0:
         return
-    # the smallest drop a one-parameter cause would need to be significant on this model
-    sse_h, n_h = objective(held.al)
-    fc = float(fdist.isf(P_SIGNIFICANT, 1, max(n_h - 1, 1)))
-    needed = fc * sse_h / (max(n_h - 1, 1) + fc)
+    needed = significant_drop(held)
     if best < needed:
         # no cause of the step promises a significant drop: nothing is left to find, and a
         # probe inside would only measure the lap's roughness (session 6's first table
