@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lmp2drake.analysis.diagnose.masked import MASKED_FACTOR, linear_drops, masked_candidates
+from lmp2drake.analysis.diagnose.masked import linear_drops, masked_candidates
 from lmp2drake.analysis.diagnose.surface import Point
 
 # Scaled units (fractions of a parameter's range). The held cause moves the residual along
@@ -34,10 +34,10 @@ def test_a_masked_mass_is_found_with_the_held_cause_free():
     assert d["free"] == pytest.approx(0.09)
     assert d["theta"]["chassis.added_mass_kg"] == pytest.approx(30.0)
     assert d["held_du"][0] == pytest.approx(-0.3)
-    assert d["free"] >= MASKED_FACTOR * d["fixed"] - 1e-12
     rows = [_row(-0.3, 0.3)]
-    assert [r["name"] for r, _ in masked_candidates(rows, J_H, needed=0.05)] == ["mass"]
-    assert masked_candidates(rows, J_H, needed=0.1) == []     # not a significant drop
+    # freeing the held cause adds 0.045: masked where a significant drop is 0.04, not 0.05
+    assert [r["name"] for r, _ in masked_candidates(rows, J_H, needed=0.04)] == ["mass"]
+    assert masked_candidates(rows, J_H, needed=0.05) == []
     assert rows[0]["linear_drop_held_free"] == pytest.approx(0.09)
 
 

@@ -113,14 +113,24 @@ def joint_fit(base: Baseline, jm: JointModel, u0: np.ndarray,
     radius = 0.1
     for _ in range(iterations):
         J = joint_jacobian(base, jm, best)
-        du, pred = gn_step(J, best.r, radius)
-        u = jm.clip(best.u + du * scale)
-        if float(np.linalg.norm((u - best.u) / scale)) < 1e-3 or pred <= 1e-4 * best.sse:
+        improved = False
+        for _try in range(2):
+            # a failed step is retried at half its length (the lap responds roughly to its
+            # parameters: a step along a valley can land on the far side of a bump; on
+            # another seed of case 17 the first step of the final refit failed at drag 0.966
+            # and a second start 0.1 % away went on to 0.985)
+            du, pred = gn_step(J, best.r, radius)
+            u = jm.clip(best.u + du * scale)
+            step = float(np.linalg.norm((u - best.u) / scale))
+            if step < 1e-3 or pred <= 1e-4 * best.sse:
+                return best, J
+            new = joint_point(base, jm, u)
+            if new.sse < best.sse:
+                best, improved = new, True
+                break
+            radius = 0.5 * step
+        if not improved:
             return best, J
-        new = joint_point(base, jm, u)
-        if new.sse >= best.sse:
-            return best, J
-        best = new
     return best, joint_jacobian(base, jm, best)
 
 

@@ -14,11 +14,15 @@ held model costs one simulation per held car parameter (none when the held cause
 refitted together: that fit ends with it). The linearised SSE drop with the held causes
 free, ``min |r + J_h a + J_c b|^2`` (the cause inside its range), against the drop with
 them held, ``min |r + J_c b|^2``, says which causes the held ones mask: where freeing them
-gives at least :data:`MASKED_FACTOR` times the drop, and a drop that would be significant.
+adds a drop that would be significant on its own (the F-test's drop for one parameter; the
+drop with them free is then significant too).
 The :data:`MAX_MASKED` most masked are fitted with the held causes free (a joint
 Gauss-Newton fit from the linear estimate, :func:`.identifiability.joint_fit`) and compete
 with the step's other fits on the same F-test and AIC, which count only the new cause's
-parameters (the held ones are counted already: the models are nested).
+parameters (the held ones are counted already: the models are nested), against the held
+causes refitted together alone (:func:`refit_held`) or the fit's own held values without the
+new cause, whichever is lower: the drop freeing the held causes gives without the new cause
+is not the new cause's.
 """
 from __future__ import annotations
 
@@ -35,10 +39,8 @@ from lmp2drake.analysis.diagnose.residuals import Baseline, residual
 from lmp2drake.analysis.diagnose.surface import Point, theta_of, u_clip, u_of, u_scale
 from lmp2drake.analysis.effects import get_effect
 
-# A (docs/assumptions.d/diagnosis.md): a cause is masked by the held ones when freeing them
-# at least doubles its linearised SSE drop; at most two such causes per step get the
-# (costlier) fit with the held causes free.
-MASKED_FACTOR = 2.0
+# A (docs/assumptions.d/diagnosis.md): at most two masked causes per step get the (costlier)
+# fit with the held causes free.
 MAX_MASKED = 2
 
 
@@ -55,6 +57,17 @@ def held_jacobian(base: Baseline, winners: list[dict], held) -> np.ndarray:
     jm, u = held_model(winners)
     r = residual(base, held.al)
     return joint_jacobian(base, jm, Point(u, r, float(r @ r), held.al, held.sim_log))
+
+
+def refit_held(base: Baseline, winners: list[dict], held) -> float:
+    """The SSE of the held causes refitted together alone (from their values at ``held``,
+    :func:`.identifiability.joint_fit`), or the held model's when that is not lower: what a
+    fit with the held causes free is tested against, so that the drop a new cause is given
+    credit for is not the held causes' own re-optimisation (on another seed of case 17, wind
+    at 0.06 m/s fitted with engine and mass free took 41 % of the SSE)."""
+    jh, uh = held_model(winners)
+    pt, _ = joint_fit(base, jh, uh)
+    return min(pt.sse, float(np.sum(residual(base, held.al) ** 2)))
 
 
 def linear_drops(row: dict, J_held: np.ndarray) -> dict | None:
@@ -88,11 +101,11 @@ def linear_drops(row: dict, J_held: np.ndarray) -> dict | None:
 
 
 def masked_candidates(rows: list[dict], J_held: np.ndarray, needed: float) -> list[tuple[dict, dict]]:
-    """(row, :func:`linear_drops`) of the screened causes the held ones mask: the drop with
-    the held causes free is at least ``needed`` (what a significant one-parameter drop is on
-    the held model) and :data:`MASKED_FACTOR` times the larger of the drop with them held
-    (linear) and the screening's prediction; the :data:`MAX_MASKED` with the largest gain
-    from freeing them. Each row records its two linear drops."""
+    """(row, :func:`linear_drops`) of the screened causes the held ones mask: freeing the
+    held causes adds at least ``needed`` (what a significant one-parameter drop is on the
+    held model) to the larger of the drop with them held (linear) and the screening's
+    prediction; the :data:`MAX_MASKED` with the largest such gain. Each row records its two
+    linear drops."""
     found = []
     for row in rows:
         d = linear_drops(row, J_held)
@@ -100,7 +113,7 @@ def masked_candidates(rows: list[dict], J_held: np.ndarray, needed: float) -> li
             continue
         row["linear_drop_held_fixed"], row["linear_drop_held_free"] = d["fixed"], d["free"]
         held_drop = max(d["fixed"], row["predicted_sse_drop"], 0.0)
-        if d["free"] >= needed and d["free"] >= MASKED_FACTOR * held_drop:
+        if d["free"] - held_drop >= needed:
             found.append((d["free"] - held_drop, row, d))
     found.sort(key=lambda x: -x[0])
     return [(row, d) for _, row, d in found[:MAX_MASKED]]
@@ -134,7 +147,10 @@ def fit_masked(base: Baseline, winners: list[dict], held, row: dict, drops: dict
     sl = jm.slices()[-1]
     unc, corr = linear_uncertainty(e, th, J[:, sl], u_scale(e), pt.sse, n_effective(pt.al))
     car, sensor = jm.overrides(pt.u)
-    return {"name": e.name, "theta": th, "uncertainty": unc, "correlation": corr,
+    # the same model without the new cause (held causes at their new values): the lower of
+    # its SSE and the held causes refitted alone is what the new cause is tested against
+    wo = joint_point(base, jh, pt.u[:len(uh)])
+    return {"sse_without": wo.sse, "name": e.name, "theta": th, "uncertainty": unc, "correlation": corr,
             "sse": pt.sse, "al": pt.al, "sim_log": pt.log,
             "history": base.evaluations[n0:], "sensor": {}, "car": dict(th),
             "held_free": True, "held_refitted": thetas[:-1], "overrides": (car, sensor),

@@ -30,8 +30,8 @@ Algorithm (docs/diagnosis.md); each stage has its own module:
    previous one at ``P_SIGNIFICANT`` with the effective sample count (residuals are
    correlated over ``CORRELATION_M``) and a lower AIC. Stops when nothing significant is left
    or at ``MAX_CAUSES``. From the second step, a car cause the held ones mask (its
-   linearised drop with the held causes free at least twice its drop with them held,
-   :mod:`.masked`) is also fitted with the held causes free; after a refit each held cause
+   linearised drop with the held causes free beyond its drop with them held by a drop that
+   would be significant, :mod:`.masked`) is also fitted with the held causes free; after a refit each held cause
    must still be significant beside the others (``ranking.backward_check``). Where the capability gate (:func:`.capability.driver_gate`) finds
    the measured car's responses equal to the current model's and the driver's choices not,
    the driver's limit fractions and preview (``effects.DRIVER_NUISANCE``) are fitted beside

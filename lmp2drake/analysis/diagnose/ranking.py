@@ -37,7 +37,12 @@ from lmp2drake.analysis.diagnose.residuals import (
     residual_structure,
     where_gained,
 )
-from lmp2drake.analysis.diagnose.masked import fit_masked, held_jacobian, masked_candidates
+from lmp2drake.analysis.diagnose.masked import (
+    fit_masked,
+    held_jacobian,
+    masked_candidates,
+    refit_held,
+)
 from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen, significant_drop
 from lmp2drake.analysis.diagnose.surface import Point, u_of
 from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, get_effect
@@ -161,8 +166,13 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             # causes the held ones mask (.masked): fitted with the held causes free
             if J_held is None:
                 J_held = held_jacobian(base, winners, held)
-            for row, drops in masked_candidates(scr, J_held, significant_drop(held)):
+            masked = masked_candidates(scr, J_held, significant_drop(held))
+            if masked:
+                say("refit of the held causes alone (the masked causes' reference)")
+                sse_ref = refit_held(base, winners, held)
+            for row, drops in masked:
                 fm = fit_masked(base, winners, held, row, drops, say)
+                fm["sse_ref"] = min(sse_ref, fm["sse_without"])
                 fits.append(_scored(fm, get_effect(row["name"]), sse0, n_eff))
             fits.sort(key=lambda f: f["sse"])
             screenings[-1] = [dict(c, **{k: r[k] for k in ("linear_drop_held_fixed",
@@ -181,9 +191,10 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
         for f in fits:
             f["step"] = step + 1
             f["held"] = list(held.names)
-            f["sse_prev"] = sse_prev
-            f["p_step"] = f_test(sse_prev, f["sse"], f["k"], n_eff - k_prev)
-            f["delta_aic_step"] = aic(f["sse"], k_prev + f["k"], n_eff) - aic(sse_prev, k_prev, n_eff)
+            ref = f.get("sse_ref", sse_prev)    # a masked fit: the held causes refitted alone
+            f["sse_prev"] = ref
+            f["p_step"] = f_test(ref, f["sse"], f["k"], n_eff - k_prev)
+            f["delta_aic_step"] = aic(f["sse"], k_prev + f["k"], n_eff) - aic(ref, k_prev, n_eff)
             f["relevance"] = relevance(f["effect"], f["theta"])
             f["significant"] = (f["p_step"] < P_SIGNIFICANT and f["delta_aic_step"] < 0.0
                                 and f["relevance"] >= MIN_RELEVANT_FRACTION
