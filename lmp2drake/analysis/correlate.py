@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from lmp2drake.analysis.effects import CATALOGUE, key_exists
+from lmp2drake.analysis.lapcheck import check_track
 from lmp2drake.analysis.logger_model import LoggerParams, export_log, line_pressures
 from lmp2drake.core.config import apply_overrides
 from lmp2drake.core.errors import InputError
@@ -362,8 +363,11 @@ def plot_overlays(al: pd.DataFrame, out_dir: Path, *, labels=("measured", "model
 
 def correlate(measured: pd.DataFrame, *, car: str, track, overrides=None, mode: str = "qss",
               normalise: str = "auto", out_dir=None, rate_hz: float | None = None) -> dict:
-    """Simulate the lap and compare it with ``measured``; see the module docstring."""
+    """Simulate the lap and compare it with ``measured``; see the module docstring. A log
+    driven the other way round ``track``, or not of it, is refused with one line before any
+    simulation (:func:`lmp2drake.analysis.lapcheck.check_track`)."""
     notes = check_measured(measured, track)
+    notes += check_track(measured, track)
     duration = float(measured["time_s"].iloc[-1] - measured["time_s"].iloc[0]) + 1.0
     factor, how = distance_factor(measured, track, normalise)
     profile = None

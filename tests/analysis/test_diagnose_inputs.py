@@ -125,6 +125,22 @@ def test_the_simulated_lap_played_backwards_is_refused(simulated, zw):
     assert "ay_mps2: driven in the opposite direction to track 'zwartkops'" in msg, msg
 
 
+def test_correlate_refuses_the_lap_played_backwards_before_simulating(simulated, zw, monkeypatch):
+    """``lmp2drake correlate`` runs the same lap-against-track checks (analysis/lapcheck.py):
+    the simulated lap in reverse time is refused on GPS with the same line, and no lap is
+    simulated (the model lap would raise here)."""
+    from lmp2drake.analysis import correlate as corr_mod
+
+    def no_simulation(**kw):
+        raise AssertionError("correlate simulated a lap it should have refused")
+
+    monkeypatch.setattr(corr_mod, "model_lap", no_simulation)
+    with pytest.raises(InputError) as exc:
+        corr_mod.correlate(played_backwards(simulated), car="lmp2-2sds", track=zw)
+    msg = str(exc.value)
+    assert "\n" not in msg and "GPS: driven in the opposite direction to track 'zwartkops'" in msg, msg
+
+
 def test_gps_fixes_off_the_track_are_refused(simulated, zw):
     """The simulated lap's fixes are ENU about its own Origin (-25.8107, 28.1105); without that
     header they are read as a real log, placed by the track's origin and rotation, and lie a
