@@ -147,9 +147,12 @@ def fit_masked(base: Baseline, winners: list[dict], held, row: dict, drops: dict
     sl = jm.slices()[-1]
     unc, corr = linear_uncertainty(e, th, J[:, sl], u_scale(e), pt.sse, n_effective(pt.al))
     car, sensor = jm.overrides(pt.u)
-    # the same model without the new cause (held causes at their new values): the lower of
-    # its SSE and the held causes refitted alone is what the new cause is tested against
-    wo = joint_point(base, jh, pt.u[:len(uh)])
+    # the held causes refitted alone from their new values (without the new cause): the
+    # lower of its SSE and the held causes refitted from their old values is what the new
+    # cause is tested against, so that the start the new cause's fit gave the held causes
+    # is not credited to it (the session-8 held-out draw: wind at 0.8-1.4 m/s and engine
+    # x1.014 accepted at step 3 beside two held causes fitted with it)
+    wo, _ = joint_fit(base, jh, pt.u[:len(uh)])
     return {"sse_without": wo.sse, "name": e.name, "theta": th, "uncertainty": unc, "correlation": corr,
             "sse": pt.sse, "al": pt.al, "sim_log": pt.log,
             "history": base.evaluations[n0:], "sensor": {}, "car": dict(th),

@@ -32,7 +32,6 @@ from lmp2drake.analysis.diagnose.residuals import (
     Baseline,
     discrepancies,
     discrepancy_sse,
-    evaluate,
     residual,
     residual_structure,
     where_gained,
@@ -232,8 +231,8 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                 car, sensor = jm.overrides(pt.u)
                 al, log, sse_prev = pt.al, pt.log, pt.sse
             J_held = J      # joint_fit's Jacobian is at the point it returns (this model)
-        if len(winners) > 1 and (best.get("held_free") or J_held is not None):
-            # the held causes moved (a refit): each must still be significant beside the others
+        if len(winners) > 1:
+            # each held cause must still be significant beside the others, refitted without it
             gone, state = backward_check(base, winners, car, sensor, (al, log, sse_prev), k_prev,
                                          n_eff, say)
             if gone:
@@ -246,35 +245,43 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
 
 def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict, now: tuple,
                    k_now: int, n_eff: int, progress=None):
-    """Each held cause but the newest (accepted on its own test just now), after a refit moved
-    their values: removed when it is no longer relevant (:data:`MIN_RELEVANT_FRACTION` at its
-    new value) or no longer significant beside the others, by the F-test of the extended
-    model against the same model with that cause at nominal and the others at their values
-    (one simulation; the others not refitted, so the SSE without it is an upper bound and a
-    cause removed by it is not significant a fortiori). ``now``: (aligned frame, simulated
-    log, SSE) of the extended model (``car``, ``sensor`` its overrides, ``k_now`` parameters).
+    """Each held cause but the newest (accepted on its own test just now): removed when it is
+    no longer relevant (:data:`MIN_RELEVANT_FRACTION` at its current value) or no longer
+    significant beside the others: the F-test and AIC of the extended model against the
+    others refitted together without it (:func:`.identifiability.joint_fit` from their
+    values; the test of forward selection, backwards). A cause accepted early can stand in
+    for two found later (the session-8 held-out draw's case 04, drag x1.169 + 24.5 kg: engine
+    x0.986 at step 1, then mass 18.3 kg and drag 1.088 beside it, SSE 160; without the engine
+    the two refit to 24.8 kg and 1.154, SSE 118). ``now``: (aligned frame, simulated log,
+    SSE) of the extended model (``car``, ``sensor`` its overrides, ``k_now`` parameters).
     Returns (the removed winners, each with ``dropped``: why; the model without them as
-    (car, sensor, (al, log, sse), k))."""
+    (car, sensor, (al, log, sse), k)); the others' values are updated in place to their
+    refit without the removed ones."""
     say = progress or (lambda msg: None)
     gone = []
     al, log, sse = now
     for w in list(winners[:-1]):
+        rest = [x for x in winners if x is not w and x not in gone]
         k = len(w["effect"].fitted)
-        keys = [p.key for p in w["effect"].fitted]
-        car_wo = {key: v for key, v in car.items() if key not in keys}
-        sensor_wo = {key: v for key, v in sensor.items() if key not in keys}
         rel = relevance(w["effect"], w["theta"])
-        al_wo, sse_wo, log_wo = evaluate(base, car_wo, sensor_wo)
-        p = f_test(sse_wo, sse, k, n_eff - (k_now - k))
-        d_aic = aic(sse, k_now, n_eff) - aic(sse_wo, k_now - k, n_eff)
+        jm = JointModel([x["effect"] for x in rest])
+        say(f"backward check of {w['name']}: " + " + ".join(x["name"] for x in rest) + " without it")
+        pt, _ = joint_fit(base, jm, jm.u_of([x["theta"] for x in rest]))
+        p = f_test(pt.sse, sse, k, n_eff - (k_now - k)) if pt.sse > sse else 1.0
+        d_aic = aic(sse, k_now, n_eff) - aic(pt.sse, k_now - k, n_eff)
         if rel >= MIN_RELEVANT_FRACTION and p < P_SIGNIFICANT and d_aic < 0.0:
             continue
         w["dropped"] = {"relevance": rel, "p_value": p, "delta_aic": d_aic,
-                        "sse_with": sse, "sse_without": sse_wo,
-                        "beside": [x["name"] for x in winners if x is not w and x not in gone]}
-        say(f"removed {w['name']}: beside the others after the refit, relevance {rel:.3f}, p = {p:.2g}")
+                        "sse_with": sse, "sse_without": pt.sse,
+                        "beside": [x["name"] for x in rest]}
+        say(f"removed {w['name']}: beside {', '.join(x['name'] for x in rest)} refitted, "
+            f"relevance {rel:.3f}, p = {p:.2g}")
         gone.append(w)
-        car, sensor, al, log, sse, k_now = car_wo, sensor_wo, al_wo, log_wo, sse_wo, k_now - k
+        for x, th in zip(rest, jm.thetas(pt.u)):
+            x["theta"] = th
+            x["sensor" if x["effect"].target == "sensor" else "car"] = dict(th)
+        car, sensor = jm.overrides(pt.u)
+        al, log, sse, k_now = pt.al, pt.log, pt.sse, k_now - k
     return gone, (car, sensor, (al, log, sse), k_now)
 
 
