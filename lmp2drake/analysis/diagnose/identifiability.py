@@ -371,9 +371,18 @@ def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
                 "note": ("parameter sets along this line fit the lap within Delta chi2 = 1 "
                          "plus twice the simulation's roughness"),
             }
-            for p in e.fitted:      # the family's half-width: a profile interval
-                lo, hi = rng[p.key]
-                entry["parameters"][p.key]["sigma_family"] = 0.5 * (hi - lo)
+            # the family's half-width, a profile interval: the distance t along the weak
+            # direction where a parabola through the walked members' Delta chi2 (through the
+            # optimum) reaches the family's threshold, projected on each parameter (the
+            # members' own range is 0 wide where the first step is already past it)
+            pts = [(m["t"], m["delta_chi2"]) for m in fam["members"] if m["t"] != 0.0]
+            if pts:
+                X = np.array([[t * t, t] for t, _ in pts])
+                a2 = float(np.linalg.lstsq(X, np.array([d for _, d in pts]), rcond=None)[0][0])
+                t_sig = math.sqrt(fam["delta_chi2_threshold"] / a2) if a2 > 0 else math.inf
+                for i, p in enumerate(e.fitted):
+                    entry["parameters"][p.key]["sigma_family"] = float(
+                        abs(fam["direction_scaled"][i]) * t_sig * (p.hi - p.lo))
         if not entry["identifiable"]:
             entry["separating_channels"] = list(SEPARATING_CHANNELS.get(e.name, ()))
         for p in e.fitted:
