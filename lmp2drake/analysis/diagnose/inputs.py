@@ -17,14 +17,7 @@ import numpy as np
 import pandas as pd
 
 from lmp2drake.analysis.effects import CATALOGUE, Effect, key_exists
-from lmp2drake.analysis.lapcheck import (  # noqa: F401  (re-exported: stage 0's checks)
-    LAP_LENGTH_TOL,
-    MIN_TRACK_M,
-    check_length,
-    check_track,
-    curvature_match,
-    heading_correlation,
-)
+from lmp2drake.analysis.lapcheck import LAP_LENGTH_TOL, check_length, check_track  # noqa: F401
 
 @dataclass(frozen=True)
 class Needs:
