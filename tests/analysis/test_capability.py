@@ -200,7 +200,8 @@ def _gate_base(monkeypatch, baseline_log):
                          length=3000.0)
     monkeypatch.setattr(residuals, "export_model", lambda base, log, sensor: log)
     monkeypatch.setattr(cap, "_geometry", lambda base: {"wheelbase_m": L, "steering_ratio": RATIO})
-    return SimpleNamespace(model=baseline_log, sim_log=baseline_log, track=tr, car="lmp2-2sds")
+    return SimpleNamespace(model=baseline_log, sim_log=baseline_log, track=tr, car="lmp2-2sds",
+                           measured=baseline_log)
 
 
 def test_the_driver_gate_judges_the_responses_against_the_baseline(monkeypatch):
@@ -239,3 +240,18 @@ def test_a_driver_fit_must_move_the_drivers_choices(monkeypatch):
     assert not same["moved"] and same["capability_used_vs_held"] == pytest.approx(1.005, abs=0.002)
     slower = cap.driver_choices_moved(base, held, _sweep(13.5, K))
     assert slower["moved"] and slower["capability_used_vs_held"] == pytest.approx(0.9, abs=0.01)
+
+
+def test_a_driver_fit_that_accounts_for_the_measured_drivers_choices_moved_them(monkeypatch):
+    """The measured driver uses 98 % of the held model's peak ay (past the 1.5 % tolerance). A
+    fit at 99 % moves our driver's choices by less than the tolerance, but leaves the measured
+    lap within it: it accounts for the measured driver, ``moved`` (session 8, the session-7
+    held-out case 13). A fit that stays at the held model's envelope does not."""
+    base = _gate_base(monkeypatch, _sweep(15.0, K))
+    base.measured = _sweep(14.7, K)
+    held = SimpleNamespace(names=(), sim_log=_sweep(15.0, K), sensor={})
+    near = cap.driver_choices_moved(base, held, _sweep(14.85, K))
+    assert near["capability_used_vs_held"] == pytest.approx(0.99, abs=0.003), near
+    assert near["moved"] and near["accounts_for_measured_choices"], near
+    same = cap.driver_choices_moved(base, held, _sweep(15.0 * 1.005, K))
+    assert not same["moved"] and not same["accounts_for_measured_choices"], same
