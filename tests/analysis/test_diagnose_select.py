@@ -48,10 +48,9 @@ def _winner(d, name):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason=(
-    "known failure (session 8): engine 1.081 and mass 34.2 kg are found (truth 1.085 and 36.9 "
-    "with the lap's mass nuisance), but drag 0.966 is named beside them (truth: the lap's Cd "
-    "nuisance, x0.991): the joint fit stops short in the rough engine-mass-drag valley "
-    "(SSE 134 at the fit, 126 at the truth); docs/diagnosis.md"))
+    "known failure (session 8, 3f4ab40): engine 1.071 and mass 27.8 kg are found (truth 1.085 "
+    "and 36.9 kg with the lap's mass nuisance), but drag 0.920 is named beside them (truth: the "
+    "lap's Cd nuisance, x0.991): the rough engine-mass-drag valley; docs/diagnosis.md"))
 def test_a_mass_masked_by_more_power_is_found_with_the_power_free(tmp_path):
     """Truth: engine torque x1.085 and 33 kg more mass (the session-7 held-out case 17, on
     another noise and nuisance seed), 25 s. On the straights the two look like x1.05-1.06 of
