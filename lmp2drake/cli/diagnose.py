@@ -33,6 +33,8 @@ def _text(r: dict) -> str:
         lines.append(f"  cause {c['name']}: {ps} (step {c['evidence'].get('step', 1)}, "
                      f"p = {c['evidence']['p_value']:.2g}"
                      f"{', winner' if c['evidence']['winner'] else ''})")
+        if (c["evidence"].get("dropped") or {}).get("why"):
+            lines.append(f"    removed: {c['evidence']['dropped']['why']}")
         if c.get("identifiable") is False:
             rng = c.get("family", {}).get("range", {})
             lines.append("    not identifiable from this lap: "

@@ -236,6 +236,22 @@ def _sigmas(e: Effect, theta: dict, sd_scaled: np.ndarray, scale: np.ndarray) ->
     return {p.key: float(sd_scaled[i] * scale[i]) for i, p in enumerate(e.fitted)}
 
 
+def nuisance_tolerance(base: Baseline) -> dict[str, float]:
+    """Each nuisance's half-width (:data:`NUISANCE_HALF_WIDTH`) in the units of the catalogue
+    parameter it is fitted as (:data:`NUISANCE_FITTED_AS`): the added mass in kg (0.5 % of
+    the baseline car's chassis mass), the drag scale as a share (1 % of the baseline's)."""
+    car = None
+    out = {}
+    for key, half in NUISANCE_HALF_WIDTH.items():
+        value = base.overrides.get(key)
+        if value is None:
+            car = car or load_car(base.car, base.overrides)
+            sect, _, field_ = key.partition(".")
+            value = getattr(getattr(car, sect), field_)
+        out[NUISANCE_FITTED_AS[key]] = abs(float(value)) * half
+    return out
+
+
 def nuisance_shifts(base: Baseline, jm: "JointModel", best: Point, J: np.ndarray) -> np.ndarray:
     """The 1-sigma shift of the fitted (scaled) parameters caused by each nuisance
     (:data:`NUISANCE_HALF_WIDTH`), one column per nuisance the fit does not itself fit: the

@@ -109,7 +109,8 @@ def report_md(r: dict, out: Path) -> str:
                            for k, v in c["parameters"].items())
             ev = c["evidence"]
             lines.append(f"| {c['name']} | {ps} | {ev['sse_drop_pct']:.0f} % | {ev['delta_aic']:.1f} | "
-                         f"{ev['p_value']:.2g} | {'yes' if ev['winner'] else ''} |")
+                         f"{ev['p_value']:.2g} | "
+                         f"{'yes' if ev['winner'] else ('removed: ' + ev['dropped']['why'] if (ev.get('dropped') or {}).get('why') else '')} |")
         lines.append("")
     if r.get("joint_fit"):
         j = r["joint_fit"]

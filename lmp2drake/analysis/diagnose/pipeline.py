@@ -126,7 +126,7 @@ def _diagnose(measured, car, track, overrides, out_dir, progress, pool) -> dict:
         result["driver_gate"] = gates
         result["screening"] = screenings[0]
         result["screening_steps"] = screenings
-        joint, al_after, sim_after = joint_refit(base, winners, sse0, n_eff, say)
+        winners, joint, al_after, sim_after = joint_refit(base, winners, sse0, n_eff, say)
         result["causes"] = ranked_causes(base, fits, winners, sse0, n_eff, joint)
         result["joint_fit"] = joint
     result.update(error_summary(base, winners, al_after, sim_after))

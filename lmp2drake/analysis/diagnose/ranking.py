@@ -18,7 +18,12 @@ from scipy.stats import f as fdist
 
 from lmp2drake.analysis.correlate import aligned_noise
 from lmp2drake.analysis.diagnose.fitting import fit_effect
-from lmp2drake.analysis.diagnose.identifiability import JointModel, finalise, joint_fit
+from lmp2drake.analysis.diagnose.identifiability import (
+    JointModel,
+    finalise,
+    joint_fit,
+    nuisance_tolerance,
+)
 from lmp2drake.analysis.diagnose.residuals import (
     CORRELATION_M,
     EXPLAINED_FRACTION,
@@ -100,11 +105,78 @@ def fit_candidates(base: Baseline, screened: list[dict], sse0: float, n_eff: int
 MIN_RELEVANT_FRACTION = 0.02
 
 
-def relevance(effect: Effect, theta: dict) -> float:
-    """The largest distance of a fitted parameter from nominal, as a share of its range (the
-    wind: its speed over the speed range)."""
-    return max(abs(theta[p.key] - p.nominal) / (p.hi - p.lo)
+def relevance(effect: Effect, theta: dict, tolerance: dict | None = None) -> float:
+    """The largest distance of a fitted parameter from nominal beyond the model's own
+    tolerance for it (``tolerance``: half-widths by key, :func:`.identifiability.nuisance_tolerance`:
+    the +-0.5 % mass and +-1 % Cd a real car differs from its parameter file by), as a share
+    of its range (the wind: its speed over the speed range)."""
+    tol = tolerance or {}
+    return max(max(abs(theta[p.key] - p.nominal) - tol.get(p.key, 0.0), 0.0) / (p.hi - p.lo)
                for p in effect.fitted if p.unit != "deg")
+
+
+# A (docs/assumptions.d/diagnosis.md): a cause is named only when its jointly refitted
+# parameters exclude nominal by this many of their reported 1-sigma (the largest of the four
+# estimates with the nuisances in quadrature, identifiability.finalise). The step's F-test
+# counts a sample per 20 m; a small cause fitted in the rough valley of a bigger one passes it
+# while the report's own interval contains nominal (the session-8 draw 4's case 08: drag
+# 0.985 +- 0.015 beside 7 m/s of wind, p = 9e-6 at its step, z = 1.0).
+Z_NAMED = 3.0
+
+
+def detection_z(effect: Effect, cause: dict) -> float:
+    """How many reported sigma a cause's fit lies from nominal: the largest |value -
+    nominal| / sigma over its fitted parameters (not the wind's direction), ``cause`` as
+    :func:`.identifiability.finalise` reports it (``parameters`` with ``value`` and
+    ``sigma``); inf where a sigma is 0.
+
+    A cause with a family of solutions (a trade-off: ``family`` with its ``direction``)
+    has wide marginal sigmas along the family; nominal may still lie far off its line (the
+    brakes' torque against their balance: the lap fixes the deceleration, not the split).
+    Its z is then also the distance of nominal from the line, across it, in the sigma of the
+    covariance in that direction (``correlation`` with the residual-correlation sigma and the
+    nuisances' in quadrature)."""
+    params = cause["parameters"]
+    z = 0.0
+    for p in effect.fitted:
+        if p.unit == "deg":
+            continue
+        q = params[p.key]
+        dev = abs(q["value"] - p.nominal)
+        sig = q.get("sigma", 0.0)
+        z = max(z, dev / sig if sig > 0 else (math.inf if dev > 0 else 0.0))
+    fam = cause.get("family")
+    if fam and len(effect.fitted) == 2 and cause.get("correlation"):
+        d = np.array([fam["direction"][p.key] for p in effect.fitted], float)
+        if np.linalg.norm(d) > 0:
+            nrm = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+            sd = np.array([math.hypot(params[p.key].get("sigma_residual_correlation",
+                                                        params[p.key].get("sigma_statistical", 0.0)),
+                                      params[p.key].get("sigma_nuisance", 0.0))
+                           for p in effect.fitted])
+            cov = np.asarray(cause["correlation"], float) * np.outer(sd, sd)
+            dev = np.array([params[p.key]["value"] - p.nominal for p in effect.fitted])
+            var = float(nrm @ cov @ nrm)
+            if var > 0:
+                z = max(z, abs(float(nrm @ dev)) / math.sqrt(var))
+    return z
+
+
+def weakest_undetected(winners: list[dict], joint: dict) -> tuple[dict, float] | None:
+    """The car or sensor winner with the smallest :func:`detection_z` under :data:`Z_NAMED`
+    in the joint report ``joint`` (``causes`` in the winners' order), or None. The driver
+    nuisance is not tested: it is not a cause, and its verdict has its own check."""
+    weak = []
+    for w, c in zip(winners, joint["causes"]):
+        if w["effect"].target == "driver":
+            continue
+        z = detection_z(w["effect"], c)
+        if z < Z_NAMED:
+            weak.append((z, id(w), w))
+    if not weak:
+        return None
+    z, _, w = min(weak)
+    return w, z
 
 
 def fit_driver(base: Baseline, held: Held, sse0: float, n_eff: int, progress=None) -> dict:
@@ -151,6 +223,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     causes and the check of the fit)."""
     say = progress or (lambda msg: None)
     held = baseline_held(base)
+    tol = nuisance_tolerance(base)
     sse_prev, k_prev = sse0, 0
     winners, tried, screenings, gates = [], [], [], []
     J_held = None       # the held causes' Jacobian at the held model (.masked)
@@ -194,7 +267,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             f["sse_prev"] = ref
             f["p_step"] = f_test(ref, f["sse"], f["k"], n_eff - k_prev)
             f["delta_aic_step"] = aic(f["sse"], k_prev + f["k"], n_eff) - aic(ref, k_prev, n_eff)
-            f["relevance"] = relevance(f["effect"], f["theta"])
+            f["relevance"] = relevance(f["effect"], f["theta"], tol)
             f["significant"] = (f["p_step"] < P_SIGNIFICANT and f["delta_aic_step"] < 0.0
                                 and f["relevance"] >= MIN_RELEVANT_FRACTION
                                 and f.get("choices_moved", {}).get("moved", True))
@@ -234,7 +307,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
         if len(winners) > 1:
             # each held cause must still be significant beside the others, refitted without it
             gone, state = backward_check(base, winners, car, sensor, (al, log, sse_prev), k_prev,
-                                         n_eff, say)
+                                         n_eff, say, tol)
             if gone:
                 car, sensor, (al, log, sse_prev), k_prev = state
                 winners = [w for w in winners if w not in gone]
@@ -244,7 +317,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
 
 
 def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict, now: tuple,
-                   k_now: int, n_eff: int, progress=None):
+                   k_now: int, n_eff: int, progress=None, tolerance: dict | None = None):
     """Each held cause but the newest (accepted on its own test just now): removed when it is
     no longer relevant (:data:`MIN_RELEVANT_FRACTION` at its current value) or no longer
     significant beside the others: the F-test and AIC of the extended model against the
@@ -263,7 +336,7 @@ def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict,
     for w in list(winners[:-1]):
         rest = [x for x in winners if x is not w and x not in gone]
         k = len(w["effect"].fitted)
-        rel = relevance(w["effect"], w["theta"])
+        rel = relevance(w["effect"], w["theta"], tolerance)
         jm = JointModel([x["effect"] for x in rest])
         say(f"backward check of {w['name']}: " + " + ".join(x["name"] for x in rest) + " without it")
         pt, _ = joint_fit(base, jm, jm.u_of([x["theta"] for x in rest]))
@@ -273,7 +346,9 @@ def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict,
             continue
         w["dropped"] = {"relevance": rel, "p_value": p, "delta_aic": d_aic,
                         "sse_with": sse, "sse_without": pt.sse,
-                        "beside": [x["name"] for x in rest]}
+                        "beside": [x["name"] for x in rest],
+                        "why": (f"no longer significant beside {', '.join(x['name'] for x in rest)} "
+                                f"refitted without it (relevance {rel:.3f}, p = {p:.2g})")}
         say(f"removed {w['name']}: beside {', '.join(x['name'] for x in rest)} refitted, "
             f"relevance {rel:.3f}, p = {p:.2g}")
         gone.append(w)
@@ -286,18 +361,39 @@ def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict,
 
 
 def joint_refit(base: Baseline, winners: list[dict], sse0: float, n_eff: int, progress=None):
-    """The winners refitted together (:func:`.identifiability.finalise`): (joint report,
-    aligned frame, simulated log) of the extended model."""
+    """The winners refitted together (:func:`.identifiability.finalise`): (the winners left,
+    joint report, aligned frame, simulated log) of the extended model. A winner whose
+    parameters do not exclude nominal by :data:`Z_NAMED` reported sigma
+    (:func:`weakest_undetected`) is removed, the weakest first, with ``dropped`` saying why,
+    and the others refitted without it."""
+    say = progress or (lambda msg: None)
+    winners = list(winners)
     if not winners:
-        return None, base.al, base.sim_log
-    joint = finalise(base, winners, n_eff, progress)
+        return winners, None, base.al, base.sim_log
+    while True:
+        joint = finalise(base, winners, n_eff, progress)
+        weak = weakest_undetected(winners, joint)
+        if weak is None:
+            break
+        w, z = weak
+        c = next(c for c in joint["causes"] if c["name"] == w["name"])
+        w["dropped"] = {"detection_z": z, "z_needed": Z_NAMED,
+                        "parameters": {k: {"value": q["value"], "sigma": q["sigma"]}
+                                       for k, q in c["parameters"].items()},
+                        "beside": [x["name"] for x in winners if x is not w],
+                        "why": (f"its parameters are within {Z_NAMED:g} of their reported "
+                                f"1-sigma of nominal (z = {z:.2f}) in the joint refit")}
+        say(f"removed {w['name']}: within {Z_NAMED:g} sigma of nominal (z = {z:.2f})")
+        winners = [x for x in winners if x is not w]
+        if not winners:
+            return winners, None, base.al, base.sim_log
     pt = joint.pop("point")
     k = joint["k"]
     joint["p_value"] = f_test(sse0, joint["sse"], k, n_eff)
     joint["delta_aic"] = aic(joint["sse"], k, n_eff) - aic(sse0, 0, n_eff)
     joint["sse_drop_pct"] = 100.0 * (1.0 - joint["sse"] / sse0) if sse0 > 0 else 0.0
     joint["sse_before"] = sse0
-    return joint, pt.al, pt.log
+    return winners, joint, pt.al, pt.log
 
 
 def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: float,

@@ -1,0 +1,133 @@
+"""A cause is named only beyond the model's own tolerance and beyond its reported uncertainty
+(diagnose/ranking.py: relevance with the nuisances, Z_NAMED): figures by hand."""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import lmp2drake.analysis.diagnose.ranking as ranking
+from lmp2drake.analysis.diagnose.identifiability import nuisance_tolerance
+from lmp2drake.analysis.diagnose.ranking import (
+    MIN_RELEVANT_FRACTION,
+    Z_NAMED,
+    detection_z,
+    joint_refit,
+    relevance,
+    weakest_undetected,
+)
+from lmp2drake.analysis.effects import DRIVER_NUISANCE, get_effect
+
+DRAG, MASS, BRAKES = get_effect("drag"), get_effect("mass"), get_effect("brakes")
+
+
+def test_nuisance_tolerance_is_half_a_percent_of_mass_and_one_of_drag():
+    """The bundled car: chassis 960 kg (Table 2.1), Cd scale 1.0; an
+    override of the chassis mass moves the tolerance with it."""
+    tol = nuisance_tolerance(SimpleNamespace(car="lmp2-3sds", overrides={}))
+    assert tol["chassis.added_mass_kg"] == pytest.approx(0.005 * 960.0)
+    assert tol["aero.cd_scale"] == pytest.approx(0.01)
+    tol = nuisance_tolerance(SimpleNamespace(car="lmp2-3sds", overrides={"chassis.mass_kg": 1000.0}))
+    assert tol["chassis.added_mass_kg"] == pytest.approx(5.0)
+
+
+def test_relevance_counts_only_what_lies_beyond_the_tolerance():
+    """Drag 0.985 (the session-8 draw 4's case 08 beside a Cd nuisance of 0.992): 0.025 of the
+    0.6 range from nominal, 0.0083 beyond the 1 % tolerance, under the 2 % floor; drag 0.97
+    stays relevant (0.033). Added mass 6 kg: 0.06 of its 100 kg range, 0.012 beyond 4.8 kg."""
+    tol = {"aero.cd_scale": 0.01, "chassis.added_mass_kg": 4.8}
+    assert relevance(DRAG, {"aero.cd_scale": 0.985}) == pytest.approx(0.025)
+    assert relevance(DRAG, {"aero.cd_scale": 0.985}, tol) == pytest.approx(0.005 / 0.6)
+    assert relevance(DRAG, {"aero.cd_scale": 0.985}, tol) < MIN_RELEVANT_FRACTION
+    assert relevance(DRAG, {"aero.cd_scale": 0.97}, tol) == pytest.approx(0.02 / 0.6)
+    assert relevance(DRAG, {"aero.cd_scale": 1.005}, tol) == 0.0
+    assert relevance(MASS, {"chassis.added_mass_kg": 6.0}, tol) == pytest.approx(0.012)
+
+
+def _cause(values: dict, sigmas: dict, **extra) -> dict:
+    return {"parameters": {k: {"value": v, "sigma": sigmas[k], "sigma_statistical": sigmas[k],
+                               "sigma_residual_correlation": sigmas[k], "sigma_nuisance": 0.0}
+                           for k, v in values.items()}, **extra}
+
+
+def test_detection_z_is_the_distance_from_nominal_in_reported_sigma():
+    assert detection_z(DRAG, _cause({"aero.cd_scale": 0.985}, {"aero.cd_scale": 0.015})) \
+        == pytest.approx(1.0)
+    assert detection_z(MASS, _cause({"chassis.added_mass_kg": 30.0},
+                                    {"chassis.added_mass_kg": 2.0})) == pytest.approx(15.0)
+    assert detection_z(DRAG, _cause({"aero.cd_scale": 0.9}, {"aero.cd_scale": 0.0})) == math.inf
+
+
+def test_a_family_far_off_nominal_is_detected_one_through_it_is_not():
+    """Brakes with a trade-off: marginal sigmas 0.2 (torque) and 0.15 (balance), the family
+    along (0.2, -0.15) (torque up, balance down), sigma 0.01 across it with correlation
+    -0.95. Fit (0.9, 0.6) for nominal (1.0, 0.7): marginal z 0.5 and 0.67, but nominal lies
+    |n . dev| = |0.6 (-0.1) + 0.8 (-0.1)| = 0.14 across the line, whose sigma is
+    sqrt(0.36 + 0.64 - 2 0.95 0.48) 0.01 = 0.00297: z = 47. A fit (0.9, 0.775) has nominal on
+    its line (dev parallel to the direction): only the marginal z, 0.5, counts."""
+    d = {"brakes.torque_scale": 0.2, "brakes.front_balance": -0.15}
+    corr = [[1.0, -0.95], [-0.95, 1.0]]
+    sig = {"brakes.torque_scale": 0.2, "brakes.front_balance": 0.15}
+    off = _cause({"brakes.torque_scale": 0.9, "brakes.front_balance": 0.6}, sig,
+                 family={"direction": d}, correlation=corr)
+    for q in off["parameters"].values():
+        q["sigma_residual_correlation"] = 0.01
+    assert detection_z(BRAKES, off) == pytest.approx(0.14 / (0.01 * math.sqrt(1.0 - 0.912)), rel=1e-6)
+    through = _cause({"brakes.torque_scale": 0.9, "brakes.front_balance": 0.775}, sig,
+                     family={"direction": d}, correlation=corr)
+    for q in through["parameters"].values():
+        q["sigma_residual_correlation"] = 0.01
+    assert detection_z(BRAKES, through) == pytest.approx(0.5)
+    assert detection_z(BRAKES, through) < Z_NAMED < detection_z(BRAKES, off)
+
+
+def _winner(effect):
+    return {"name": effect.name, "effect": effect, "theta": {p.key: p.nominal for p in effect.fitted}}
+
+
+def test_weakest_undetected_skips_the_driver_and_picks_the_smallest():
+    drag, mass, drv = _winner(DRAG), _winner(MASS), _winner(DRIVER_NUISANCE)
+    joint = {"causes": [
+        _cause({"aero.cd_scale": 0.985}, {"aero.cd_scale": 0.015}),                 # z 1.0
+        _cause({"chassis.added_mass_kg": 5.0}, {"chassis.added_mass_kg": 2.0}),     # z 2.5
+        _cause({p.key: p.nominal for p in DRIVER_NUISANCE.fitted},
+               {p.key: 1.0 for p in DRIVER_NUISANCE.fitted}),                       # z 0
+    ]}
+    w, z = weakest_undetected([drag, mass, drv], joint)
+    assert w is drag and z == pytest.approx(1.0)
+    joint["causes"][0] = _cause({"aero.cd_scale": 0.9}, {"aero.cd_scale": 0.015})
+    w, z = weakest_undetected([drag, mass, drv], joint)
+    assert w is mass and z == pytest.approx(2.5)
+    joint["causes"][1] = _cause({"chassis.added_mass_kg": 30.0}, {"chassis.added_mass_kg": 2.0})
+    assert weakest_undetected([drag, mass, drv], joint) is None
+
+
+def test_joint_refit_removes_the_undetected_cause_and_refits_the_rest(monkeypatch):
+    """Wind and drag named; the joint refit leaves drag at 0.985 +- 0.015 (z = 1): drag is
+    removed with why, and the wind alone is refitted (a second finalise, on the wind only),
+    whose report is the one returned."""
+    wind, drag = _winner(get_effect("wind")), _winner(DRAG)
+    calls = []
+    point = SimpleNamespace(al="al-wind", log="log-wind")
+
+    def fake_finalise(base, winners, n_eff, say=None):
+        calls.append([w["name"] for w in winners])
+        causes = [_cause({"environment.wind_speed_mps": 7.0, "environment.wind_from_deg": 300.0},
+                         {"environment.wind_speed_mps": 0.14, "environment.wind_from_deg": 1.0})]
+        if len(winners) == 2:
+            causes.append(_cause({"aero.cd_scale": 0.985}, {"aero.cd_scale": 0.015}))
+        for c, w in zip(causes, winners):
+            c["name"] = w["name"]
+        return {"causes": causes, "sse": 120.0, "k": 2, "point": point}
+
+    monkeypatch.setattr(ranking, "finalise", fake_finalise)
+    left, joint, al, log = joint_refit(SimpleNamespace(), [wind, drag], 400.0, 300)
+    assert calls == [["wind", "drag"], ["wind"]]
+    assert left == [wind] and (al, log) == ("al-wind", "log-wind")
+    assert [c["name"] for c in joint["causes"]] == ["wind"]
+    assert drag["dropped"]["detection_z"] == pytest.approx(1.0)
+    assert drag["dropped"]["beside"] == ["wind"] and "z = 1.00" in drag["dropped"]["why"]
+    assert joint["sse_drop_pct"] == pytest.approx(70.0)
+    assert np.isfinite(joint["p_value"]) and joint["p_value"] < 1e-6
