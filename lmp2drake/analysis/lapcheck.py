@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from lmp2drake.analysis.logs.gps import log_to_track_frame
+from lmp2drake.analysis.logs.gps import finite_fixes
 from lmp2drake.core.errors import InputError
 
 # A (docs/assumptions.d/diagnosis_inputs.md): the shortest stretch a cause can be judged on:
@@ -78,13 +78,10 @@ def heading_correlation(measured: pd.DataFrame, track) -> tuple[float, float, fl
 
     The cosine is between each step's course and the track's heading at the step's midpoint,
     weighted by the step length: +1 on a lap driven the track's way, -1 the opposite way."""
-    x, y = log_to_track_frame(measured, track)
-    if x is None:
+    fixes = finite_fixes(measured, track)
+    if fixes is None:
         return None
-    ok = np.isfinite(x) & np.isfinite(y)
-    if ok.sum() < 10:
-        return None
-    x, y = x[ok], y[ok]
+    x, y, ok = fixes
     odo = measured["distance_m"].to_numpy(float)[ok]
     s, n = track.project(x, y)
     dx, dy = np.diff(x), np.diff(y)

@@ -201,7 +201,7 @@ def _gate_base(monkeypatch, baseline_log):
     monkeypatch.setattr(residuals, "export_model", lambda base, log, sensor: log)
     monkeypatch.setattr(cap, "_geometry", lambda base: {"wheelbase_m": L, "steering_ratio": RATIO})
     return SimpleNamespace(model=baseline_log, sim_log=baseline_log, track=tr, car="lmp2-2sds",
-                           measured=baseline_log)
+                           measured=baseline_log, features={})
 
 
 def test_the_driver_gate_judges_the_responses_against_the_baseline(monkeypatch):

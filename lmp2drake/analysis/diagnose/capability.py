@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 from lmp2drake.analysis.diagnose.residuals import TOLERANCE, flag_runs, smooth
+from lmp2drake.analysis.diagnose.road import road_forbids
 from lmp2drake.analysis.logger_model import BRAKE_FULL_PRESSURE_PA
 from lmp2drake.core.units import GRAVITY
 
@@ -592,13 +593,12 @@ def driver_section(base, measured: pd.DataFrame, result: dict) -> dict:
         named.append(entry)
     v = driver_verdict(fm, fb, named, ref)
     out = {"driver": v}
-    rough = bool((result.get("road") or {}).get("matters"))
+    rough = road_forbids(result.get("road"))
     if rough and v["driver_explains"]:
-        # a road rougher than the model's changes the lap too: the driver fitted on the smooth
-        # road may stand in for it as a car cause may (ranking.verdict)
+        # the driver fitted on the smooth road may stand in for the road as a car cause may
         v["driver_explains"] = False
         v.pop("summary", None)
-        v["not_driver_because"] = "the road is rougher than the model's and that changes the lap"
+        v["not_driver_because"] = rough
     if v["driver_explains"] and result.get("verdict") not in (None, "no_significant_discrepancy"):
         out["verdict_car_only"] = result["verdict"]
         out["verdict"] = "driver"
@@ -621,13 +621,14 @@ def _held_features(base, held, kw) -> dict:
     gate and :func:`driver_choices_moved` both read them at the same step)."""
     from lmp2drake.analysis.diagnose.residuals import export_model
 
-    cache = base.__dict__.setdefault("_held_features", {})
     key = (id(held.sim_log), tuple(sorted(held.sensor.items())))
-    if key not in cache:
-        cache.clear()           # one held model at a time: the forward selection's current one
-        cache[key] = (held.sim_log, capability_features(export_model(base, held.sim_log, held.sensor),
-                                                        base.track, **kw))
-    return cache[key][1]
+    got = base.features.get("held")
+    if got is None or got[0] != key:
+        # one held model at a time: the forward selection's current one (its log is kept
+        # beside the key, so that the id cannot be reused while the entry lives)
+        base.features["held"] = (key, capability_features(
+            export_model(base, held.sim_log, held.sensor), base.track, **kw), held.sim_log)
+    return base.features["held"][1]
 
 
 def driver_gate(base, measured: pd.DataFrame):
@@ -689,11 +690,9 @@ def driver_choices_moved(base, held, fitted_log: pd.DataFrame) -> dict:
     ff = capability_features(export_model(base, fitted_log, held.sensor), base.track, **kw)
     fh = _held_features(base, held, kw)
     cmp = compare_capability(ff, fh)
-    cache = base.__dict__.setdefault("_measured_features", {})
-    if id(base.measured) not in cache:
-        cache.clear()
-        cache[id(base.measured)] = capability_features(base.measured, base.track, **kw)
-    fm = cache[id(base.measured)]
+    if "measured" not in base.features:
+        base.features["measured"] = capability_features(base.measured, base.track, **kw)
+    fm = base.features["measured"]
     to_fit, to_held = compare_capability(fm, ff), compare_capability(fm, fh)
     accounts = choices_differ(to_held) and not choices_differ(to_fit)
     return {"moved": bool(choices_differ(cmp) or accounts),

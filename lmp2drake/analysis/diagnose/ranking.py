@@ -47,6 +47,7 @@ from lmp2drake.analysis.diagnose.masked import (
     masked_candidates,
     refit_held,
 )
+from lmp2drake.analysis.diagnose.road import road_forbids
 from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen, significant_drop
 from lmp2drake.analysis.diagnose.surface import Point, u_of
 from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, get_effect
@@ -230,8 +231,6 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     for step in range(MAX_CAUSES):
         say(f"screening (step {step + 1})")
         scr = screen(base, say, held)
-        screenings.append([{"name": c["name"], "predicted_sse_drop": c["predicted_sse_drop"],
-                            "theta": c["theta"]} for c in scr])
         fits = fit_candidates(base, scr, sse0, n_eff, say, held,
                               MAX_FITTED if step == 0 else MAX_FITTED_LATER)
         if winners and DRIVER_NUISANCE.name not in held.names:
@@ -247,9 +246,10 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                 fm["sse_ref"] = min(sse_ref, fm["sse_without"])
                 fits.append(_scored(fm, get_effect(row["name"]), sse0, n_eff))
             fits.sort(key=lambda f: f["sse"])
-            screenings[-1] = [dict(c, **{k: r[k] for k in ("linear_drop_held_fixed",
-                                                             "linear_drop_held_free") if k in r})
-                              for c, r in zip(screenings[-1], scr)]
+        # the step's screening as reported (with the masked causes' linear drops, .masked)
+        screenings.append([{k: c[k] for k in ("name", "predicted_sse_drop", "theta",
+                                              "linear_drop_held_fixed", "linear_drop_held_free")
+                            if k in c} for c in scr])
         if driver_gate is not None and DRIVER_NUISANCE.name not in held.names:
             gate = driver_gate(held)
             gates.append(dict(gate, step=step + 1, held=list(held.names)))
@@ -540,13 +540,8 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
         pw = f", p = {w['p_value_worse']:.2g}" if w.get("p_value_worse") is not None else ""
         forbid.append(f"{w['channel']} made worse: model-part RMS {w['rms_model_before']:.3g} -> "
                       f"{w['rms_model_after']:.3g} (allowed rise {w['allowed_rise']:.3g}{pw})")
-    if road and road.get("matters"):
-        forbid.append(f"the road is rougher than the model's: vertical acceleration "
-                      f"{road['excess_g']:.3f} g RMS beyond the model's in {road['band_hz'][0]:g}-"
-                      f"{road['band_hz'][1]:g} Hz (IRI about {road['iri_estimate_m_per_km']:.1f} m/km), "
-                      f"which changes the lap significantly (p = {road['effect_p_value']:.1g}); the "
-                      "catalogue has no road roughness, so the causes fitted on the smooth road may "
-                      "stand in for it")
+    if road_forbids(road):
+        forbid.append(road_forbids(road))
     why += forbid
     # Localised or autocorrelated structure counts where the fit did not halve the residual
     # RMS there (over the whole lap for autocorrelation): what a right cause leaves behind is

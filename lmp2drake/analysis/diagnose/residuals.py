@@ -63,6 +63,9 @@ class Baseline:
     evaluations: list = field(default_factory=list)
     cache: dict = field(default_factory=dict)
     pool: object = None     # a .parallel.SimPool, or None: every lap in this process
+    # capability features (.capability) of the measured log and of the forward selection's
+    # current held lap, computed once each: "measured" -> features, "held" -> (key, features)
+    features: dict = field(default_factory=dict)
 
 
 def simulate_baseline(measured: pd.DataFrame, car: str, track, overrides: dict,

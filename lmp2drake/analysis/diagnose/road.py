@@ -184,3 +184,19 @@ def road_check(base: Baseline, sse0: float, n_eff: int, progress=None, sim_log=N
     out["effect_p_value"] = float(fdist.sf(F, 1, max(n_eff - 1, 1)))
     out["matters"] = bool(out["effect_p_value"] < P_SIGNIFICANT)
     return out
+
+
+def road_forbids(road: dict | None) -> str | None:
+    """Why no named explanation (car causes or the driver) may stand, when the road check
+    (:func:`road_check`) found the measured road rougher than the model's and a road that
+    rough changes the lap significantly: the catalogue has no road roughness, so what was
+    fitted on the smooth road may stand in for it. None otherwise. Read by
+    :func:`.ranking.verdict` (a veto) and :func:`.capability.driver_section` (no ``driver``)."""
+    if not (road and road.get("matters")):
+        return None
+    return (f"the road is rougher than the model's: vertical acceleration "
+            f"{road['excess_g']:.3f} g RMS beyond the model's in {road['band_hz'][0]:g}-"
+            f"{road['band_hz'][1]:g} Hz (IRI about {road['iri_estimate_m_per_km']:.1f} m/km), "
+            f"which changes the lap significantly (p = {road['effect_p_value']:.1g}); the "
+            "catalogue has no road roughness, so the causes fitted on the smooth road may "
+            "stand in for it")

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from lmp2drake.core.errors import InputError
-from lmp2drake.analysis.logs.gps import distance_to, log_to_track_frame, track_origin
+from lmp2drake.analysis.logs.gps import distance_to, finite_fixes, track_origin
 
 MAX_CIRCUIT_KM = 5.0            # a log whose median fix is further from the track origin is elsewhere
 MAX_MATCH_OFFSET_M = 30.0       # fixes further from the centreline are not used for map-matching
@@ -45,13 +45,11 @@ def integrated_distance(df: pd.DataFrame) -> np.ndarray:
 
 def map_matched_factor(df: pd.DataFrame, track, d: np.ndarray) -> float | None:
     """Scale that makes ``d`` (m) cover the distance the GPS fixes travel along ``track``."""
-    x, y = log_to_track_frame(df, track)
-    if x is None:
+    fixes = finite_fixes(df, track)
+    if fixes is None:
         return None
-    ok = np.isfinite(x) & np.isfinite(y)
-    if ok.sum() < 10:
-        return None
-    s, n = track.project(x[ok], y[ok])
+    x, y, ok = fixes
+    s, n = track.project(x, y)
     near = np.abs(n) < MAX_MATCH_OFFSET_M
     if near.sum() < 10:
         return None

@@ -70,3 +70,15 @@ def log_to_track_frame(df, track):
         e, n, _ = pymap3d.geodetic2enu(lat, lon, np.zeros(len(lat)), lat0, lon0, 0.0)
         return np.asarray(e), np.asarray(n)
     return to_track_frame(track, lat, lon)
+
+
+def finite_fixes(df, track, min_fixes: int = 10):
+    """(x, y, mask) of a log's finite fixes in ``track``'s W frame (m; ``mask`` picks them
+    from the log's rows), or None without GPS or with fewer than ``min_fixes`` of them."""
+    x, y = log_to_track_frame(df, track)
+    if x is None:
+        return None
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < min_fixes:
+        return None
+    return x[ok], y[ok], ok
