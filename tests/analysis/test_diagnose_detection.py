@@ -131,3 +131,23 @@ def test_joint_refit_removes_the_undetected_cause_and_refits_the_rest(monkeypatc
     assert drag["dropped"]["beside"] == ["wind"] and "z = 1.00" in drag["dropped"]["why"]
     assert joint["sse_drop_pct"] == pytest.approx(70.0)
     assert np.isfinite(joint["p_value"]) and joint["p_value"] < 1e-6
+
+
+def test_drop_by_block_puts_the_gain_where_it_was_made():
+    """A 500 m lap on a 2 m grid (250 samples), speed only (tolerance 0.25 m/s). The reference
+    model is 0.5 m/s slow everywhere (residual 2 tolerances: SSE 4 per sample); the fit
+    mends 200-400 m only. Blocks of 200 m: 0-198, 200-398, 400-498 m (100, 100, 50 samples),
+    SSE 400/400/200 before, 400/0/200 after."""
+    from lmp2drake.analysis.diagnose.residuals import drop_by_block
+    import pandas as pd
+
+    s = np.arange(250) * 2.0
+    meas = np.full(250, 30.0)
+    ref = pd.DataFrame({"s_m": s, "meas_speed_mps": meas, "model_speed_mps": meas - 0.5})
+    fit_model = np.where((s >= 200) & (s < 400), 30.0, 29.5)
+    fit = pd.DataFrame({"s_m": s, "meas_speed_mps": meas, "model_speed_mps": fit_model})
+    base = SimpleNamespace(al=ref)
+    blocks = drop_by_block(base, ref, fit)
+    assert [(b["s_start_m"], b["s_end_m"]) for b in blocks] == [(0.0, 198.0), (200.0, 398.0), (400.0, 498.0)]
+    assert [b["sse_ref"] for b in blocks] == pytest.approx([400.0, 400.0, 200.0])
+    assert [b["sse_fit"] for b in blocks] == pytest.approx([400.0, 0.0, 200.0])

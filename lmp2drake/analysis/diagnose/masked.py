@@ -59,15 +59,16 @@ def held_jacobian(base: Baseline, winners: list[dict], held) -> np.ndarray:
     return joint_jacobian(base, jm, Point(u, r, float(r @ r), held.al, held.sim_log))
 
 
-def refit_held(base: Baseline, winners: list[dict], held) -> float:
-    """The SSE of the held causes refitted together alone (from their values at ``held``,
-    :func:`.identifiability.joint_fit`), or the held model's when that is not lower: what a
-    fit with the held causes free is tested against, so that the drop a new cause is given
-    credit for is not the held causes' own re-optimisation (on another seed of case 17, wind
-    at 0.06 m/s fitted with engine and mass free took 41 % of the SSE)."""
+def refit_held(base: Baseline, winners: list[dict], held) -> tuple[float, object]:
+    """(SSE, aligned frame) of the held causes refitted together alone (from their values at
+    ``held``, :func:`.identifiability.joint_fit`), or the held model's when that is not
+    lower: what a fit with the held causes free is tested against, so that the drop a new
+    cause is given credit for is not the held causes' own re-optimisation (on another seed of
+    case 17, wind at 0.06 m/s fitted with engine and mass free took 41 % of the SSE)."""
     jh, uh = held_model(winners)
     pt, _ = joint_fit(base, jh, uh)
-    return min(pt.sse, float(np.sum(residual(base, held.al) ** 2)))
+    sse_held = float(np.sum(residual(base, held.al) ** 2))
+    return (pt.sse, pt.al) if pt.sse < sse_held else (sse_held, held.al)
 
 
 def linear_drops(row: dict, J_held: np.ndarray) -> dict | None:
@@ -153,7 +154,7 @@ def fit_masked(base: Baseline, winners: list[dict], held, row: dict, drops: dict
     # is not credited to it (the session-8 held-out draw: wind at 0.8-1.4 m/s and engine
     # x1.014 accepted at step 3 beside two held causes fitted with it)
     wo, _ = joint_fit(base, jh, pt.u[:len(uh)])
-    return {"sse_without": wo.sse, "name": e.name, "theta": th, "uncertainty": unc, "correlation": corr,
+    return {"sse_without": wo.sse, "al_without": wo.al, "name": e.name, "theta": th, "uncertainty": unc, "correlation": corr,
             "sse": pt.sse, "al": pt.al, "sim_log": pt.log,
             "history": base.evaluations[n0:], "sensor": {}, "car": dict(th),
             "held_free": True, "held_refitted": thetas[:-1], "overrides": (car, sensor),

@@ -37,6 +37,7 @@ from lmp2drake.analysis.diagnose.residuals import (
     Baseline,
     discrepancies,
     discrepancy_sse,
+    drop_by_block,
     residual,
     residual_structure,
     where_gained,
@@ -240,10 +241,11 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             masked = masked_candidates(scr, J_held, significant_drop(held))
             if masked:
                 say("refit of the held causes alone (the masked causes' reference)")
-                sse_ref = refit_held(base, winners, held)
+                sse_ref, al_ref = refit_held(base, winners, held)
             for row, drops in masked:
                 fm = fit_masked(base, winners, held, row, drops, say)
-                fm["sse_ref"] = min(sse_ref, fm["sse_without"])
+                fm["sse_ref"], fm["al_ref"] = min((sse_ref, al_ref), (fm["sse_without"], fm["al_without"]),
+                                                  key=lambda x: x[0])
                 fits.append(_scored(fm, get_effect(row["name"]), sse0, n_eff))
             fits.sort(key=lambda f: f["sse"])
         # the step's screening as reported (with the masked causes' linear drops, .masked)
@@ -265,6 +267,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             f["held"] = list(held.names)
             ref = f.get("sse_ref", sse_prev)    # a masked fit: the held causes refitted alone
             f["sse_prev"] = ref
+            f["sse_drop_by_block"] = drop_by_block(base, f.get("al_ref", held.al), f["al"])
             f["p_step"] = f_test(ref, f["sse"], f["k"], n_eff - k_prev)
             f["delta_aic_step"] = aic(f["sse"], k_prev + f["k"], n_eff) - aic(ref, k_prev, n_eff)
             f["relevance"] = relevance(f["effect"], f["theta"], tol)
@@ -445,6 +448,7 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
                          "p_value_vs_baseline": f["p_value"],
                          "significant": f["significant"], "winner": win,
                          "fitted_with_held_free": bool(f.get("held_free")),
+                         "sse_drop_by_block": f.get("sse_drop_by_block"),
                          "dropped": f.get("dropped"),
                          "signature": e.signature,
                          "simulations": len(f["history"]) if e.target != "sensor" else 0}}

@@ -208,6 +208,33 @@ def model_difference(base: Baseline, al_a: pd.DataFrame, al_b: pd.DataFrame) -> 
     return residual(base, al_b) - residual(base, al_a)
 
 
+# A (docs/assumptions.d/diagnosis.md): the length of the blocks a step's SSE drop is
+# reported in (a 25 s lap is 5-6 of them; a corner and its exit fit in one)
+BLOCK_M = 200.0
+
+
+def drop_by_block(base: Baseline, al_ref: pd.DataFrame, al_fit: pd.DataFrame,
+                  block_m: float = BLOCK_M) -> list[dict]:
+    """Where a fit lowered the objective against its reference: per block of ``block_m`` of
+    the baseline's distance grid, the SSE (tolerance-normalised, all objective channels) of
+    the reference and of the fit. ``[{"s_start_m", "s_end_m", "sse_ref", "sse_fit"}]``."""
+    r0, r1 = residual(base, al_ref), residual(base, al_fit)
+    n = len(base.al)
+    if n == 0 or len(r0) != len(r1) or len(r0) % n:
+        return []
+    e0 = (r0 ** 2).reshape(-1, n).sum(axis=0)
+    e1 = (r1 ** 2).reshape(-1, n).sum(axis=0)
+    s = base.al["s_m"].to_numpy(float)
+    idx = np.floor((s - s[0]) / block_m).astype(int)
+    out = []
+    for b in range(int(idx.max()) + 1):
+        m = idx == b
+        if m.any():
+            out.append({"s_start_m": float(s[m][0]), "s_end_m": float(s[m][-1]),
+                        "sse_ref": float(e0[m].sum()), "sse_fit": float(e1[m].sum())})
+    return out
+
+
 def _key(car_ov: Mapping[str, float]) -> tuple:
     return tuple(sorted((k, round(float(v), 9)) for k, v in car_ov.items()))
 
