@@ -115,11 +115,16 @@ def run_case(case: dict, track) -> dict:
                                      "delta_aic": c["evidence"].get("delta_aic"),
                                      "tested_on": c["evidence"].get("tested_on"),
                                      "held_free": c["evidence"].get("fitted_with_held_free"),
-                                     "dropped": c["evidence"].get("dropped")}
+                                     "dropped": c["evidence"].get("dropped"),
+                                     "sse_drop_by_block": c["evidence"].get("sse_drop_by_block"),
+                                     "p_without_best_block": c["evidence"].get("p_value_without_best_block"),
+                                     "identifiable": c.get("identifiable"),
+                                     "family": c.get("family")}
                                     for c in d.get("causes", [])],
                          "gain_pct": d.get("gain_pct"), "rms_before": d.get("rms_before"),
                          "rms_after": d.get("rms_after"),
                          "simulations": d.get("simulations"),
+                         "n_effective": d.get("n_effective"),
                          "why": d.get("why"), "worse_channels": d.get("worse_channels"),
                          "road": d.get("road"),
                          # what the forward selection saw: each step's gate and screening

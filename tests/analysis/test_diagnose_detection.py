@@ -151,3 +151,21 @@ def test_drop_by_block_puts_the_gain_where_it_was_made():
     assert [(b["s_start_m"], b["s_end_m"]) for b in blocks] == [(0.0, 198.0), (200.0, 398.0), (400.0, 498.0)]
     assert [b["sse_ref"] for b in blocks] == pytest.approx([400.0, 400.0, 200.0])
     assert [b["sse_fit"] for b in blocks] == pytest.approx([400.0, 0.0, 200.0])
+    assert [b["n"] for b in blocks] == [100, 100, 50]
+
+
+def test_the_step_test_without_the_best_block_by_hand():
+    """Three blocks of 100 samples on 30 effective samples (10 a block), one parameter.
+    A gain made in one block (200 -> 50) leaves nothing without it: p = 1. A gain spread
+    evenly (100 -> 80 in each) keeps 200 -> 160 on 20 effective samples without the best:
+    F = 40 / (160 / 19) = 4.75 on (1, 19) degrees of freedom."""
+    from scipy.stats import f as fdist
+
+    from lmp2drake.analysis.diagnose.ranking import p_without_best_block
+
+    one = [{"n": 100, "sse_ref": 100.0, "sse_fit": 100.0}, {"n": 100, "sse_ref": 100.0, "sse_fit": 100.0},
+           {"n": 100, "sse_ref": 200.0, "sse_fit": 50.0}]
+    assert p_without_best_block(one, 1, 30) == 1.0
+    spread = [{"n": 100, "sse_ref": 100.0, "sse_fit": 80.0} for _ in range(3)]
+    assert p_without_best_block(spread, 1, 30) == pytest.approx(fdist.sf(4.75, 1, 19), rel=1e-9)
+    assert p_without_best_block(spread[:2], 1, 30) is None

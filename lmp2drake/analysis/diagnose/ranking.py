@@ -181,6 +181,23 @@ def weakest_undetected(winners: list[dict], joint: dict) -> tuple[dict, float] |
     return w, z
 
 
+def p_without_best_block(blocks: list[dict], k: int, n_eff: float, k_prev: int = 0) -> float | None:
+    """The step's F-test (``k`` added parameters on ``k_prev`` held, ``n_eff`` effective
+    samples on the whole lap) with the block of the fit's largest SSE drop left out
+    (``blocks``: :func:`.residuals.drop_by_block`), the effective count cut by that block's
+    share of the grid. None with fewer than 3 blocks."""
+    if not blocks or len(blocks) < 3:
+        return None
+    i = max(range(len(blocks)), key=lambda j: blocks[j]["sse_ref"] - blocks[j]["sse_fit"])
+    n_tot = sum(b["n"] for b in blocks)
+    ref = sum(b["sse_ref"] for b in blocks) - blocks[i]["sse_ref"]
+    fit = sum(b["sse_fit"] for b in blocks) - blocks[i]["sse_fit"]
+    ne = n_eff * (n_tot - blocks[i]["n"]) / max(n_tot, 1)
+    if fit >= ref:
+        return 1.0
+    return f_test(ref, fit, k, int(ne) - k_prev)
+
+
 def fit_driver(base: Baseline, held: Held, sse0: float, n_eff: int, progress=None) -> dict:
     """The driver nuisance (:data:`~lmp2drake.analysis.effects.DRIVER_NUISANCE`) fitted on top
     of the held causes: Gauss-Newton from our driver's fractions and preview (the held
@@ -268,6 +285,8 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             ref = f.get("sse_ref", sse_prev)    # a masked fit: the held causes refitted alone
             f["sse_prev"] = ref
             f["sse_drop_by_block"] = drop_by_block(base, f.get("al_ref", held.al), f["al"])
+            f["p_step_without_best_block"] = p_without_best_block(f["sse_drop_by_block"], f["k"],
+                                                                  n_eff, k_prev)
             f["p_step"] = f_test(ref, f["sse"], f["k"], n_eff - k_prev)
             f["delta_aic_step"] = aic(f["sse"], k_prev + f["k"], n_eff) - aic(ref, k_prev, n_eff)
             f["relevance"] = relevance(f["effect"], f["theta"], tol)
@@ -449,6 +468,7 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
                          "significant": f["significant"], "winner": win,
                          "fitted_with_held_free": bool(f.get("held_free")),
                          "sse_drop_by_block": f.get("sse_drop_by_block"),
+                         "p_value_without_best_block": f.get("p_step_without_best_block"),
                          "dropped": f.get("dropped"),
                          "signature": e.signature,
                          "simulations": len(f["history"]) if e.target != "sensor" else 0}}

@@ -217,7 +217,8 @@ def drop_by_block(base: Baseline, al_ref: pd.DataFrame, al_fit: pd.DataFrame,
                   block_m: float = BLOCK_M) -> list[dict]:
     """Where a fit lowered the objective against its reference: per block of ``block_m`` of
     the baseline's distance grid, the SSE (tolerance-normalised, all objective channels) of
-    the reference and of the fit. ``[{"s_start_m", "s_end_m", "sse_ref", "sse_fit"}]``."""
+    the reference and of the fit. ``[{"s_start_m", "s_end_m", "n" (grid samples), "sse_ref",
+    "sse_fit"}]``."""
     r0, r1 = residual(base, al_ref), residual(base, al_fit)
     n = len(base.al)
     if n == 0 or len(r0) != len(r1) or len(r0) % n:
@@ -230,7 +231,7 @@ def drop_by_block(base: Baseline, al_ref: pd.DataFrame, al_fit: pd.DataFrame,
     for b in range(int(idx.max()) + 1):
         m = idx == b
         if m.any():
-            out.append({"s_start_m": float(s[m][0]), "s_end_m": float(s[m][-1]),
+            out.append({"s_start_m": float(s[m][0]), "s_end_m": float(s[m][-1]), "n": int(m.sum()),
                         "sse_ref": float(e0[m].sum()), "sse_fit": float(e1[m].sum())})
     return out
 
