@@ -40,6 +40,7 @@ HELD_OUT_SEED = 18_1226  # session 7: a second draw, stated before it ran, after
 HELD_OUT_SEED_2 = 24_1226  # session 8: a third draw, stated before it ran, after session 8's first changes
 HELD_OUT_SEED_3 = 24_1227  # session 8: a fourth, after the changes that draw's cases 01 and 04 drove
 HELD_OUT_SEED_4 = 24_1228  # session 9: a fifth, after the nuisance-aware relevance and the Z_NAMED removal
+HELD_OUT_SEED_5 = 24_1229  # session 9: a sixth, after the gain-from-one-place rule (draw 5 drove it)
 N_DEFAULT = 20
 OUT_DEFAULT = ROOT / "studies" / "results" / "diagnosis_table"
 MAGNITUDE_TOL = 0.25    # of the deviation from nominal (the in-model tests' criterion)

@@ -181,6 +181,13 @@ def weakest_undetected(winners: list[dict], joint: dict) -> tuple[dict, float] |
     return w, z
 
 
+# A (docs/assumptions.d/diagnosis.md): a car or logger cause is accepted only when its step's
+# F-test also passes (at P_SIGNIFICANT) with the 200 m block of its largest gain left out. The
+# step's test counts a sample per 20 m; a gain made in one place can be the lap's roughness
+# there (a driver's discrete choice flipped by the fit), not a cause. Chosen on three re-run
+# cases whose wrong extras it refuses: the other tyre set's wind at 1.1 and 1.0 m/s (p_step
+# 9e-6 and 2e-4; without the best block 0.32 and 0.015); the right causes of the same re-runs
+# kept p <= 2e-23 without theirs.
 def p_without_best_block(blocks: list[dict], k: int, n_eff: float, k_prev: int = 0) -> float | None:
     """The step's F-test (``k`` added parameters on ``k_prev`` held, ``n_eff`` effective
     samples on the whole lap) with the block of the fit's largest SSE drop left out
@@ -290,8 +297,13 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             f["p_step"] = f_test(ref, f["sse"], f["k"], n_eff - k_prev)
             f["delta_aic_step"] = aic(f["sse"], k_prev + f["k"], n_eff) - aic(ref, k_prev, n_eff)
             f["relevance"] = relevance(f["effect"], f["theta"], tol)
+            # a car or logger cause's gain must not come from one place (the driver's is
+            # checked by the choices it moves): the step's test without its best block
+            p_loo = f["p_step_without_best_block"]
+            f["spread"] = f["effect"].target == "driver" or p_loo is None or p_loo < P_SIGNIFICANT
             f["significant"] = (f["p_step"] < P_SIGNIFICANT and f["delta_aic_step"] < 0.0
                                 and f["relevance"] >= MIN_RELEVANT_FRACTION
+                                and f["spread"]
                                 and f.get("choices_moved", {}).get("moved", True))
         tried += fits
         best = next((f for f in fits if f["significant"]), None)
