@@ -169,3 +169,24 @@ def test_the_step_test_without_the_best_block_by_hand():
     spread = [{"n": 100, "sse_ref": 100.0, "sse_fit": 80.0} for _ in range(3)]
     assert p_without_best_block(spread, 1, 30) == pytest.approx(fdist.sf(4.75, 1, 19), rel=1e-9)
     assert p_without_best_block(spread[:2], 1, 30) is None
+
+
+def test_a_car_cause_at_its_range_end_forbids_naming_it():
+    """Wind at 10 m/s (its range end) is refused; at 9.9 m/s (1 % of the range inside) it is
+    not; zero wind is its nominal, not an end; a direction of 359.99 deg is no end either.
+    Downforce x0.70 (the 0.7..1.3 range's end) is refused; a logger cause is not judged."""
+    from lmp2drake.analysis.diagnose.ranking import at_range_end
+
+    wind = get_effect("wind")
+    w = {"effect": wind, "theta": {"environment.wind_speed_mps": 10.0, "environment.wind_from_deg": 359.99}}
+    msgs = at_range_end([w])
+    assert len(msgs) == 1 and msgs[0].startswith("wind fitted at the end of its range"), msgs
+    w["theta"]["environment.wind_speed_mps"] = 9.9
+    assert at_range_end([w]) == []
+    w["theta"]["environment.wind_speed_mps"] = 0.0
+    assert at_range_end([w]) == []
+    df = get_effect("downforce")
+    lo = df.fitted[0].lo
+    assert len(at_range_end([{"effect": df, "theta": {df.fitted[0].key: lo}}])) == 1
+    ts = get_effect("time_offset")
+    assert at_range_end([{"effect": ts, "theta": {ts.fitted[0].key: ts.fitted[0].hi}}]) == []

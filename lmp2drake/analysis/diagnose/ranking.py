@@ -530,6 +530,37 @@ def worse_channels(errors: dict, k: int = 0, n_grid: int = 0, step_m: float = 2.
     return out
 
 
+# A (docs/assumptions.d/diagnosis.md): a fitted parameter this close to a range end (share of
+# the range) is at it: the fits clip to the range.
+RANGE_END_FRACTION = 0.005
+
+
+def at_range_end(winners: list[dict]) -> list[str]:
+    """Why each car cause among ``winners`` fitted at an end of its range (not one that is
+    its nominal, as zero wind) cannot be named: a fit held at its bound is no optimum, so its
+    tests and its uncertainty do not hold, and the lap asks for more than the catalogue's
+    range. The session-9 draw's case 16 (a triple of tyre_longitudinal, tyre_asymmetry and
+    drag) named wind at its 10 m/s end as partially explaining; the session-7 held-out case
+    13 (another driver) the same. No winner of a right answer in the session 7-9 tables was
+    at a range end."""
+    out = []
+    for w in winners:
+        e = w["effect"]
+        if e.target != "car":
+            continue
+        for p in e.fitted:
+            if p.unit == "deg":         # a direction: 0 and 360 deg are the same, no end
+                continue
+            v = w["theta"][p.key]
+            tol = RANGE_END_FRACTION * (p.hi - p.lo)
+            for end in (p.lo, p.hi):
+                if end != p.nominal and abs(v - end) <= tol:
+                    out.append(f"{e.name} fitted at the end of its range ({p.key} = {v:.4g} {p.unit}, "
+                               f"range {p.lo:g}..{p.hi:g}): the lap asks for more than the catalogue's "
+                               "range, and a fit held at its bound is no optimum")
+    return out
+
+
 def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: list[dict],
             al_after: pd.DataFrame, joint: dict | None, errors: dict,
             road: dict | None = None) -> dict:
@@ -578,6 +609,7 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
                       f"{w['rms_model_after']:.3g} (allowed rise {w['allowed_rise']:.3g}{pw})")
     if road_forbids(road):
         forbid.append(road_forbids(road))
+    forbid += at_range_end(winners)
     why += forbid
     # Localised or autocorrelated structure counts where the fit did not halve the residual
     # RMS there (over the whole lap for autocorrelation): what a right cause leaves behind is
