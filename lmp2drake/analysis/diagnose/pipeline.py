@@ -28,7 +28,10 @@ Algorithm (docs/diagnosis.md); each stage has its own module:
    cause, against the extended model (the accepted causes' values held). A cause is accepted
    only when it is significant itself: the F-test of the extended model against the
    previous one at ``P_SIGNIFICANT`` with the effective sample count (residuals are
-   correlated over ``CORRELATION_M``) and a lower AIC. Stops when nothing significant is left
+   correlated over ``CORRELATION_M``) and a lower AIC, the same test still passing with the
+   200 m block of its largest gain left out (a car or logger cause), and a distance from
+   nominal beyond the model tolerance (2 % of its range; mass and drag counted beyond the
+   +-0.5 % / +-1 % nuisances). Stops when nothing significant is left
    or at ``MAX_CAUSES``. From the second step, a car cause the held ones mask (its
    linearised drop with the held causes free beyond its drop with them held by a drop that
    would be significant, :mod:`.masked`) is also fitted with the held causes free; after a refit each held cause
@@ -43,10 +46,12 @@ Algorithm (docs/diagnosis.md); each stage has its own module:
    family's half-width; the nuisances' shift in quadrature), each cause's
    correlation matrix and a profile check; a trade-off (|correlation| > 0.9 or a flat
    profile) is reported as ``identifiable: false`` with the family of solutions and the
-   channels that would separate them.
+   channels that would separate them. A winner whose parameters lie within ``Z_NAMED`` (3)
+   reported sigma of nominal is removed and the rest refitted without it.
 5b. **Road** (:mod:`.road`). The measured vertical acceleration against the extended model's: a
    road rougher than the model's smooth one that changes the lap significantly makes the
-   verdict ``unexplained`` (the catalogue has no road roughness).
+   verdict ``unexplained`` (the catalogue has no road roughness). So does a car cause
+   fitted at an end of its range (``ranking.at_range_end``).
 6. **Outputs** (:mod:`.outputs`): RMS before/after per channel of the jointly refitted
    model and the distance error.
 7. **Driver** (:mod:`.capability`). The car's responses a driver cannot fake (steering for
