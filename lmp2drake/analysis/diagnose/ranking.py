@@ -184,10 +184,11 @@ def weakest_undetected(winners: list[dict], joint: dict) -> tuple[dict, float] |
 # A (docs/assumptions.d/diagnosis.md): a car or logger cause is accepted only when its step's
 # F-test also passes (at P_SIGNIFICANT) with the 200 m block of its largest gain left out. The
 # step's test counts a sample per 20 m; a gain made in one place can be the lap's roughness
-# there (a driver's discrete choice flipped by the fit), not a cause. Chosen on three re-run
-# cases whose wrong extras it refuses: the other tyre set's wind at 1.1 and 1.0 m/s (p_step
-# 9e-6 and 2e-4; without the best block 0.32 and 0.015); the right causes of the same re-runs
-# kept p <= 2e-23 without theirs.
+# there (a driver's discrete choice flipped by the fit), not a cause. Chosen on the other tyre
+# set's wind extras in three seen cases: 1.1 and 1.0 m/s in session 8's 241227-04 and
+# 181226-03 (p at the step 9e-6 and 2e-4; from their recorded blocks 0.32 and 0.015 without the
+# best one), 1.6 m/s in the session-9 draw 5's case 13 (0.77; right on re-run with the rule);
+# the right causes of the same re-runs kept p <= 2e-23 without their best block.
 def p_without_best_block(blocks: list[dict], k: int, n_eff: float, k_prev: int = 0) -> float | None:
     """The step's F-test (``k`` added parameters on ``k_prev`` held, ``n_eff`` effective
     samples on the whole lap) with the block of the fit's largest SSE drop left out
@@ -232,7 +233,9 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     """(winners, every fit tried, screenings, driver gates) by forward selection with
     re-screening: screen every cause against the current model, fit the best, accept it
     only when it is significant itself (F-test of the extended model against the previous one at
-    :data:`P_SIGNIFICANT` on the effective sample count, and a lower AIC); then hold it (its
+    :data:`P_SIGNIFICANT` on the effective sample count, and a lower AIC; a car or logger
+    cause also with its best 200 m block left out, :func:`p_without_best_block`) and relevant
+    beyond the model tolerance (:func:`relevance`); then hold it (its
     fitted values in the overrides, or in the exports for a sensor cause) and screen the
     remaining causes again, after refitting every cause held so far together with the new
     one (:func:`.identifiability.joint_fit`, from their sequential values). Stops when
