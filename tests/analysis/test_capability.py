@@ -191,6 +191,22 @@ def test_a_fitted_driver_with_no_car_cause_standing_is_the_driver_verdict():
     assert not v["driver_explains"] and v["car_causes_standing"] == ["tyre_asymmetry"], v
 
 
+def test_choices_that_differ_with_nothing_named_are_not_the_driver_verdict():
+    """The same cautious lap (90 % of the baseline's peak ay, the same car) with no cause named
+    at all - no driver fit accepted, no car cause to refute: the choices differ, but nothing
+    has explained the lap, so the verdict is not ``driver`` (session 9: rear grip x0.941 came
+    out ``driver`` with the driver's own fit refused)."""
+    s = np.arange(0.0, 3000.0, 1.0)
+    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0),
+                         length=3000.0)
+    kw = {"wheelbase_m": L, "steering_ratio": RATIO}
+    fb = cap.capability_features(_sweep(15.0, K), tr, **kw)
+    fs = cap.capability_features(_sweep(13.5, K), tr, **kw)
+    v = cap.driver_verdict(fs, fb, [])
+    assert v["mean_capability_used_vs_baseline"] == pytest.approx(0.9, abs=0.01)
+    assert v["car_responses_changed"] == [] and not v["driver_explains"], v
+
+
 def _gate_base(monkeypatch, baseline_log):
     """A stand-in baseline for :func:`cap.driver_gate`: logs are their own exports."""
     from lmp2drake.analysis.diagnose import residuals

@@ -502,8 +502,9 @@ def driver_verdict(measured_features: dict, baseline_features: dict,
     differs from the baseline's; a named car cause is contradicted (:func:`_contradicted`)
     when the responses it changes are unchanged in the measured car. The verdict is
     ``driver`` when the car is unchanged, the driver's choices differ (envelope used or
-    brake points) and every named car cause is contradicted (named logger causes stay beside
-    it; named alone they keep the diagnosis's verdict); the three corners where the
+    brake points), every named car cause is contradicted and there is one to contradict or
+    the driver nuisance was accepted (named logger causes stay beside it; named alone, or
+    nothing named, the diagnosis's verdict stays); the three corners where the
     driver left the most time are named (time lost per corner from the speed traces, s)."""
     cmp = compare_capability(measured_features, baseline_features)
     resp = cmp["responses"]
@@ -527,9 +528,13 @@ def driver_verdict(measured_features: dict, baseline_features: dict,
     driver_differs = choices_differ(cmp)
     # a logger cause named beside the car causes is the logger's, whoever drove; named alone
     # (no car cause to refute) it keeps the diagnosis's verdict
-    # ... and beside the fitted driver nuisance a logger cause is the logger's as well
+    # ... and beside the fitted driver nuisance a logger cause is the logger's as well.
+    # With nothing named at all the driver is not the verdict either: that the choices differ
+    # is no explanation until a driver fit was accepted for it or a car cause was refuted
+    # (session 9: rear grip x0.941 with no cause accepted came out `driver`, while the
+    # driver's own fit had failed its test)
     is_driver = (driver_differs and not car_changed and not standing
-                 and (bool(rejected) or driver_fit is not None or not sensor))
+                 and (bool(rejected) or driver_fit is not None))
     worst = sorted((r for r in cmp["corners"] if "time_lost_s" in r),
                    key=lambda r: -r["time_lost_s"])[:3]
     out = {"driver_explains": bool(is_driver), "car_responses": resp,
