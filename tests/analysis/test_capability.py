@@ -173,16 +173,23 @@ def test_the_driver_nuisance_is_gated_on_the_car_responses():
     assert not same["suspected"] and same["capability_used_vs_model"] == pytest.approx(1.0)
 
 
-def test_a_fitted_driver_with_no_car_cause_standing_is_the_driver_verdict():
-    """The driver nuisance fitted and no car cause named: ``driver``. A car cause beside it
-    that the responses cannot refute (its own lap changes no response) keeps the car's
-    verdict: the comparison never clears a cause it cannot see."""
+def _baseline_and_cautious() -> tuple[dict, dict]:
+    """Capability features of the baseline sweep (peak ay 15 m/s^2) and of a cautious driver
+    in the same car (the same understeer law to 13.5 m/s^2, 90 % of the peak), on a 3 km lap
+    with one 60 m corner from 100 to 2300 m."""
     s = np.arange(0.0, 3000.0, 1.0)
     tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0),
                          length=3000.0)
     kw = {"wheelbase_m": L, "steering_ratio": RATIO}
-    fb = cap.capability_features(_sweep(15.0, K), tr, **kw)
-    fs = cap.capability_features(_sweep(13.5, K), tr, **kw)
+    return (cap.capability_features(_sweep(15.0, K), tr, **kw),
+            cap.capability_features(_sweep(13.5, K), tr, **kw))
+
+
+def test_a_fitted_driver_with_no_car_cause_standing_is_the_driver_verdict():
+    """The driver nuisance fitted and no car cause named: ``driver``. A car cause beside it
+    that the responses cannot refute (its own lap changes no response) keeps the car's
+    verdict: the comparison never clears a cause it cannot see."""
+    fb, fs = _baseline_and_cautious()
     drv = {"name": "driver", "target": "driver", "values": {"driver.corner_left": 0.873}}
     v = cap.driver_verdict(fs, fb, [drv])
     assert v["driver_explains"] and v["driver_fitted"] == {"driver.corner_left": 0.873}, v
@@ -196,12 +203,7 @@ def test_choices_that_differ_with_nothing_named_are_not_the_driver_verdict():
     at all - no driver fit accepted, no car cause to refute: the choices differ, but nothing
     has explained the lap, so the verdict is not ``driver`` (session 9: rear grip x0.941 came
     out ``driver`` with the driver's own fit refused)."""
-    s = np.arange(0.0, 3000.0, 1.0)
-    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0),
-                         length=3000.0)
-    kw = {"wheelbase_m": L, "steering_ratio": RATIO}
-    fb = cap.capability_features(_sweep(15.0, K), tr, **kw)
-    fs = cap.capability_features(_sweep(13.5, K), tr, **kw)
+    fb, fs = _baseline_and_cautious()
     v = cap.driver_verdict(fs, fb, [])
     assert v["mean_capability_used_vs_baseline"] == pytest.approx(0.9, abs=0.01)
     assert v["car_responses_changed"] == [] and not v["driver_explains"], v

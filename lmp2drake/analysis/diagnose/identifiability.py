@@ -236,20 +236,29 @@ def _sigmas(e: Effect, theta: dict, sd_scaled: np.ndarray, scale: np.ndarray) ->
     return {p.key: float(sd_scaled[i] * scale[i]) for i, p in enumerate(e.fitted)}
 
 
+def set_thetas(winners: list[dict], thetas: list[dict]) -> None:
+    """Each winner's fitted values set to its theta (in place): ``theta``, and the overrides
+    it is held by (``sensor`` for a logger cause, else ``car``)."""
+    for w, th in zip(winners, thetas):
+        w["theta"] = th
+        w["sensor" if w["effect"].target == "sensor" else "car"] = dict(th)
+
+
+def _car_value(base: Baseline, key: str, overrides: dict) -> float:
+    """The value of car parameter ``key`` under ``overrides``, else the baseline car file's."""
+    value = overrides.get(key)
+    if value is None:
+        sect, _, field_ = key.partition(".")
+        value = getattr(getattr(load_car(base.car, base.overrides), sect), field_)
+    return float(value)
+
+
 def nuisance_tolerance(base: Baseline) -> dict[str, float]:
     """Each nuisance's half-width (:data:`NUISANCE_HALF_WIDTH`) in the units of the catalogue
     parameter it is fitted as (:data:`NUISANCE_FITTED_AS`): the added mass in kg (0.5 % of
     the baseline car's chassis mass), the drag scale as a share (1 % of the baseline's)."""
-    car = None
-    out = {}
-    for key, half in NUISANCE_HALF_WIDTH.items():
-        value = base.overrides.get(key)
-        if value is None:
-            car = car or load_car(base.car, base.overrides)
-            sect, _, field_ = key.partition(".")
-            value = getattr(getattr(car, sect), field_)
-        out[NUISANCE_FITTED_AS[key]] = abs(float(value)) * half
-    return out
+    return {NUISANCE_FITTED_AS[key]: abs(_car_value(base, key, base.overrides)) * half
+            for key, half in NUISANCE_HALF_WIDTH.items()}
 
 
 def nuisance_shifts(base: Baseline, jm: "JointModel", best: Point, J: np.ndarray) -> np.ndarray:
@@ -263,12 +272,8 @@ def nuisance_shifts(base: Baseline, jm: "JointModel", best: Point, J: np.ndarray
     for key, half in NUISANCE_HALF_WIDTH.items():
         if NUISANCE_FITTED_AS[key] in fitted:
             continue
-        cur = dict(base.overrides) | car_ov
-        value = cur.get(key)
-        if value is None:
-            sect, _, field_ = key.partition(".")
-            value = getattr(getattr(load_car(base.car, base.overrides), sect), field_)
-        sets.append(car_ov | {key: float(value) * (1.0 + half / math.sqrt(3.0))})
+        value = _car_value(base, key, dict(base.overrides) | car_ov)
+        sets.append(car_ov | {key: value * (1.0 + half / math.sqrt(3.0))})
     if not sets:
         return np.zeros((len(best.u), 0))
     prefetch(base, sets)
@@ -336,9 +341,7 @@ def finalise(base: Baseline, winners: list[dict], n_eff: int, say=None) -> dict:
     sd_rc = sd_s * math.sqrt(max(n_eff - k, 1) / max(n_unc - k, 1.0))
     say("nuisance shifts (mass, drag)")
     sd_n = np.sqrt(np.sum(nuisance_shifts(base, jm, best, J) ** 2, axis=1))
-    for w, th in zip(winners, jm.thetas(best.u)):
-        w["theta"] = th
-        w["sensor" if w["effect"].target == "sensor" else "car"] = dict(th)
+    set_thetas(winners, jm.thetas(best.u))
     per_cause = []
     for w, e, sl in zip(winners, effects, jm.slices()):
         block = cov_s[sl, sl]

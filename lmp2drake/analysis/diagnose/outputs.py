@@ -108,9 +108,10 @@ def report_md(r: dict, out: Path) -> str:
             ps = ", ".join(f"{k} = {v['value']:.4g} +- {v['uncertainty']:.2g} {v['unit']}"
                            for k, v in c["parameters"].items())
             ev = c["evidence"]
+            removed = (ev.get("dropped") or {}).get("why")
+            won = "yes" if ev["winner"] else (f"removed: {removed}" if removed else "")
             lines.append(f"| {c['name']} | {ps} | {ev['sse_drop_pct']:.0f} % | {ev['delta_aic']:.1f} | "
-                         f"{ev['p_value']:.2g} | "
-                         f"{'yes' if ev['winner'] else ('removed: ' + ev['dropped']['why'] if (ev.get('dropped') or {}).get('why') else '')} |")
+                         f"{ev['p_value']:.2g} | {won} |")
         lines.append("")
     if r.get("joint_fit"):
         j = r["joint_fit"]

@@ -23,6 +23,7 @@ from lmp2drake.analysis.diagnose.identifiability import (
     finalise,
     joint_fit,
     nuisance_tolerance,
+    set_thetas,
 )
 from lmp2drake.analysis.diagnose.residuals import (
     CORRELATION_M,
@@ -315,9 +316,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
         say(f"accepted {best['name']} (p = {best['p_step']:.2g}, dAIC = {best['delta_aic_step']:.1f})")
         if best.get("held_free"):
             # fitted with the held causes free: their new values are the extended model's
-            for w, th in zip(winners, best["held_refitted"]):
-                w["theta"] = th
-                w["sensor" if w["effect"].target == "sensor" else "car"] = dict(th)
+            set_thetas(winners, best["held_refitted"])
         winners.append(best)
         sse_prev, k_prev = best["sse"], k_prev + best["k"]
         car, sensor = dict(held.car), dict(held.sensor)
@@ -335,9 +334,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             jm = JointModel([w["effect"] for w in winners])
             pt, J = joint_fit(base, jm, jm.u_of([w["theta"] for w in winners]))
             if pt.sse < sse_prev:
-                for w, th in zip(winners, jm.thetas(pt.u)):
-                    w["theta"] = th
-                    w["sensor" if w["effect"].target == "sensor" else "car"] = dict(th)
+                set_thetas(winners, jm.thetas(pt.u))
                 car, sensor = jm.overrides(pt.u)
                 al, log, sse_prev = pt.al, pt.log, pt.sse
             J_held = J      # joint_fit's Jacobian is at the point it returns (this model)
@@ -389,9 +386,7 @@ def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict,
         say(f"removed {w['name']}: beside {', '.join(x['name'] for x in rest)} refitted, "
             f"relevance {rel:.3f}, p = {p:.2g}")
         gone.append(w)
-        for x, th in zip(rest, jm.thetas(pt.u)):
-            x["theta"] = th
-            x["sensor" if x["effect"].target == "sensor" else "car"] = dict(th)
+        set_thetas(rest, jm.thetas(pt.u))
         car, sensor = jm.overrides(pt.u)
         al, log, sse, k_now = pt.al, pt.log, pt.sse, k_now - k
     return gone, (car, sensor, (al, log, sse), k_now)
@@ -610,8 +605,9 @@ def verdict(base: Baseline, measured: pd.DataFrame, disc: list[dict], winners: l
         pw = f", p = {w['p_value_worse']:.2g}" if w.get("p_value_worse") is not None else ""
         forbid.append(f"{w['channel']} made worse: model-part RMS {w['rms_model_before']:.3g} -> "
                       f"{w['rms_model_after']:.3g} (allowed rise {w['allowed_rise']:.3g}{pw})")
-    if road_forbids(road):
-        forbid.append(road_forbids(road))
+    rough = road_forbids(road)
+    if rough:
+        forbid.append(rough)
     forbid += at_range_end(winners)
     why += forbid
     # Localised or autocorrelated structure counts where the fit did not halve the residual

@@ -64,7 +64,8 @@ class Baseline:
     cache: dict = field(default_factory=dict)
     pool: object = None     # a .parallel.SimPool, or None: every lap in this process
     # capability features (.capability) of the measured log and of the forward selection's
-    # current held lap, computed once each: "measured" -> features, "held" -> (key, features)
+    # current held lap, computed once each: "measured" -> features, "held" -> (key, features,
+    # the held lap's log, kept so that the key's id cannot be reused while the entry lives)
     features: dict = field(default_factory=dict)
 
 
