@@ -41,6 +41,7 @@ HELD_OUT_SEED_2 = 24_1226  # session 8: a third draw, stated before it ran, afte
 HELD_OUT_SEED_3 = 24_1227  # session 8: a fourth, after the changes that draw's cases 01 and 04 drove
 HELD_OUT_SEED_4 = 24_1228  # session 9: a fifth, after the nuisance-aware relevance and the Z_NAMED removal
 HELD_OUT_SEED_5 = 24_1229  # session 9: a sixth, after the gain-from-one-place and range-end rules (draw 5 drove them)
+HELD_OUT_SEED_6 = 24_1230  # session 10: a seventh, after the calm-day wind, the refuted-cause verdict and the significance cut on screening (draw 6 drove them)
 N_DEFAULT = 20
 OUT_DEFAULT = ROOT / "studies" / "results" / "diagnosis_table"
 MAGNITUDE_TOL = 0.25    # of the deviation from nominal (the in-model tests' criterion)
@@ -139,6 +140,11 @@ def run_case(case: dict, track) -> dict:
     return rec
 
 
+def driver_blamed(r: dict) -> bool:
+    """A `driver` verdict on a case whose car or logger differs from the baseline's."""
+    return r["score"]["verdict"] == "driver" and r["case"]["expected"] != "no_car_cause"
+
+
 def _pct(k: int, n: int) -> str:
     return f"{100.0 * k / n:.0f} % ({k}/{n})" if n else "n/a"
 
@@ -148,6 +154,10 @@ def table(records: list[dict], label: str, commit: str, n_planned: int,
     n = len(records)
     correct = sum(r["score"]["correct"] for r in records)
     false = sum(r["score"]["false_attribution"] for r in records)
+    # stricter (session 10): a `driver` verdict on a lap whose car or logger was changed blames
+    # the driver for it; the stated answers let it pass on an out-of-catalogue case
+    blamed = [r for r in records if driver_blamed(r)]
+    strict = sum(r["score"]["false_attribution"] or driver_blamed(r) for r in records)
     mags = [m["error_of_deviation"] for r in records for m in r["score"]["magnitudes"]]
     cov = [c for r in records for c in r["score"]["coverage"]]
     walls = sorted(r["wall_s"] for r in records)
@@ -158,6 +168,8 @@ def table(records: list[dict], label: str, commit: str, n_planned: int,
                "cases_planned": n_planned, "lap_s": 25.0,
                "share_named_correctly": correct / n if n else None,
                "share_false_attribution": false / n if n else None,
+               "driver_blamed_for_a_car_change": [r["case"]["id"] for r in blamed],
+               "share_false_attribution_strict": strict / n if n else None,
                "magnitude_error_of_deviation": {"n": len(mags),
                                                 "median": _median(mags),
                                                 "max": max(mags) if mags else None,
@@ -175,6 +187,8 @@ def table(records: list[dict], label: str, commit: str, n_planned: int,
              "| figure | value |", "|---|---|",
              f"| named correctly | {_pct(correct, n)} |",
              f"| false attribution (a wrong cause named as explaining) | {_pct(false, n)} |",
+             f"| ... stricter: also a `driver` verdict on a changed car or logger | {_pct(strict, n)}"
+             f"{' (' + ', '.join(r['case']['id'] for r in blamed) + ')' if blamed else ''} |",
              f"| magnitude error, of the deviation from nominal: median / max | "
              f"{_fmt(_median(mags))} / {_fmt(max(mags) if mags else None)} ({len(mags)} parameters, "
              f"{summary['magnitude_error_of_deviation']['within_25pct']} within 25 %) |",

@@ -273,3 +273,33 @@ def test_a_driver_fit_that_accounts_for_the_measured_drivers_choices_moved_them(
     assert near["moved"] and near["accounts_for_measured_choices"], near
     same = cap.driver_choices_moved(base, held, _sweep(15.0 * 1.005, K))
     assert not same["moved"] and not same["accounts_for_measured_choices"], same
+
+
+def test_a_named_car_cause_the_responses_refute_takes_the_named_verdict_with_it():
+    """The cautious driver in the baseline car (90 % of its peak ay, the same understeer law),
+    diagnosed as a grip loss (whose own lap steers 50 % more at the same ay) with a cause the
+    responses cannot see beside it (its lap is the baseline's): the grip is refuted by the
+    unchanged steering, the unseen cause stands, so the driver is not the verdict, and the
+    named set found on top of the refuted cause cannot stand either: ``unexplained``
+    (session 9's draw 6, case 15). An accelerometer bias named beside them moves the channels
+    the responses are measured in, and the verdict stays the diagnosis's."""
+    s = np.arange(0.0, 3000.0, 1.0)
+    tr = SimpleNamespace(s=s, curvature=np.where((s > 100) & (s < 2300), 1 / 60.0, 0.0), length=3000.0)
+    kw = {"wheelbase_m": L, "steering_ratio": RATIO}
+    fb = cap.capability_features(_sweep(15.0, K), tr, **kw)
+    fs = cap.capability_features(_sweep(13.5, K), tr, **kw)
+    grip = {"name": "tyre_grip", "target": "car",
+            "features": cap.capability_features(_sweep(13.5, 1.5 * K), tr, **kw)}
+    unseen = {"name": "tyre_asymmetry", "target": "car", "features": fb}
+    v = cap.driver_verdict(fs, fb, [grip, unseen])
+    assert not v["driver_explains"] and v["car_causes_standing"] == ["tyre_asymmetry"], v
+    assert [c["name"] for c in v["car_causes_contradicted"]] == ["tyre_grip"]
+    why = cap.refuted_named_verdict("partially_explained", v)
+    assert why is not None and "tyre_grip (its steering_left unchanged" in why, why
+    assert cap.refuted_named_verdict("unexplained", v) is None
+    bias = {"name": "accelerometer_bias", "target": "sensor"}
+    vb = cap.driver_verdict(fs, fb, [grip, unseen, bias])
+    assert vb["car_causes_contradicted"] and cap.refuted_named_verdict("explained", vb) is None
+    # nothing refuted (the grip's lap is the measured car's): the verdict stays
+    vt = cap.driver_verdict(fs, fb, [dict(grip, features=fs), unseen])
+    assert vt["car_causes_contradicted"] == [] and cap.refuted_named_verdict("explained", vt) is None

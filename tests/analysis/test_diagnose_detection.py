@@ -190,3 +190,42 @@ def test_a_car_cause_at_its_range_end_forbids_naming_it():
     assert len(at_range_end([{"effect": df, "theta": {df.fitted[0].key: lo}}])) == 1
     ts = get_effect("time_offset")
     assert at_range_end([{"effect": ts, "theta": {ts.fitted[0].key: ts.fitted[0].hi}}]) == []
+
+
+def test_a_calm_days_wind_is_not_a_cause():
+    """The baseline day is calm; a calm day has up to 1.5 m/s of unlogged wind (Beaufort 1).
+    The tolerance carries it; 1.36 m/s (the other tyre set's wind in session 9's draw 6 case
+    09) is within it, 1.6 m/s lies 0.1 m/s (0.01 of the 10 m/s range) beyond it, under the 2 %
+    floor, 1.9 m/s is 0.04 beyond and named, 6.9 m/s (case 10's truth) 0.54."""
+    wind = get_effect("wind")
+    tol = nuisance_tolerance(SimpleNamespace(car="lmp2-3sds", overrides={}))
+    assert tol["environment.wind_speed_mps"] == pytest.approx(1.5)
+    rel = {v: relevance(wind, {"environment.wind_speed_mps": v, "environment.wind_from_deg": 170.0}, tol)
+           for v in (1.36, 1.6, 1.9, 6.9)}
+    assert rel[1.36] == 0.0
+    assert rel[1.6] == pytest.approx(0.01) and rel[1.6] < MIN_RELEVANT_FRACTION
+    assert rel[1.9] == pytest.approx(0.04) and rel[6.9] == pytest.approx(0.54)
+
+
+def test_a_screened_cause_that_could_be_significant_alone_is_fitted(monkeypatch):
+    """Session 9's draw 6 case 03 (rear grip x0.949): the screening predicted 4770 for
+    tyre_longitudinal, 2318, 1846 and 564 for tyre_balance, 81 for the odometer. 20 % of the
+    best is 954, which left tyre_balance out; on a held model where 320 would be significant by
+    itself it is fitted too (the four largest, the limit), and the odometer's 81 is not."""
+    fitted = []
+
+    def fake_fit(base, e, theta, **kw):
+        fitted.append(e.name)
+        return {"sse": 1000.0, "theta": theta}
+
+    monkeypatch.setattr(ranking, "fit_effect", fake_fit)
+    monkeypatch.setattr(ranking, "significant_drop", lambda held: 320.0)
+    scr = [{"name": n, "predicted_sse_drop": d, "theta": {}} for n, d in
+           (("tyre_longitudinal", 4770.0), ("tyre_asymmetry", 2318.0), ("wind", 1846.0),
+            ("tyre_balance", 564.0), ("distance_scale", 81.0))]
+    held = SimpleNamespace(names=[], car={}, sensor={})
+    ranking.fit_candidates(None, scr, 1e4, 300, held=held, limit=4)
+    assert fitted == ["tyre_longitudinal", "tyre_asymmetry", "wind", "tyre_balance"]
+    fitted.clear()
+    ranking.fit_candidates(None, scr, 1e4, 300, held=None, limit=4)
+    assert fitted == ["tyre_longitudinal", "tyre_asymmetry", "wind"]

@@ -607,7 +607,36 @@ def driver_section(base, measured: pd.DataFrame, result: dict) -> dict:
     if v["driver_explains"] and result.get("verdict") not in (None, "no_significant_discrepancy"):
         out["verdict_car_only"] = result["verdict"]
         out["verdict"] = "driver"
+    elif (refuted := refuted_named_verdict(result.get("verdict"), v)) is not None:
+        out["verdict_car_only"] = result["verdict"]
+        out["verdict"] = "unexplained"
+        out["why"] = list(result.get("why") or []) + [refuted]
     return out
+
+
+def refuted_named_verdict(verdict: str | None, v: dict) -> str | None:
+    """The reason a named verdict (``explained``, ``partially_explained``) cannot stand, or
+    None: a named car cause the car's own responses refute (``v``: :func:`driver_verdict`;
+    its simulated lap changes a response that the measured car shows unchanged), with no
+    logger cause named beside it (a logger cause such as an accelerometer bias moves the
+    channels the responses are measured in, so they refute nothing then).
+
+    The causes after the refuted one were selected on top of it, so the whole set falls:
+    the verdict becomes ``unexplained`` (session 9's draw 6, case 15: another driver, 63 kg
+    of mass named first, the braking response predicted 0.31 m/s^2 slower and measured
+    -0.003 +- 0.05)."""
+    if verdict not in ("explained", "partially_explained") or v.get("driver_explains"):
+        return None
+    refuted = v.get("car_causes_contradicted") or []
+    if not refuted or v.get("sensor_causes"):
+        return None
+    parts = []
+    for r in refuted:
+        resp = [b["response"] for b in r.get("because", [])]
+        parts.append(f"{r['name']} (its {' and '.join(resp) or 'responses'} unchanged in the "
+                     "measured car)")
+    return ("named causes refuted by the car's own responses: " + "; ".join(parts)
+            + ", so the causes selected with them are not named")
 
 
 def _geometry(base) -> dict:

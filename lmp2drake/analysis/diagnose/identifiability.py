@@ -38,6 +38,12 @@ from lmp2drake.vehicle.params import load_car
 NUISANCE_HALF_WIDTH = {"chassis.mass_kg": 0.005, "aero.cd_scale": 0.01}
 # the catalogue keys a nuisance is fitted as (then it is not a nuisance of that fit)
 NUISANCE_FITTED_AS = {"chassis.mass_kg": "chassis.added_mass_kg", "aero.cd_scale": "aero.cd_scale"}
+# A (docs/assumptions.d/diagnosis.md): the baseline day is calm, and a day a weather record
+# calls calm has up to Beaufort force 1 ("light air", under 1.6 m/s at 10 m). Nobody logs such
+# a wind, so it is a model tolerance like the mass and the Cd: a fitted wind counts only by its
+# speed beyond this (ranking.relevance), named from 1.7 m/s with the 2 % floor. The truth laps
+# of the hidden-case draws carry no wind nuisance (tests/analysis/hidden_effects.py).
+CALM_WIND_MPS = 1.5
 CORRELATION_LIMIT = 0.9     # |correlation| above which two parameters are called a trade-off
 FLAT_FRACTION = 0.25        # a profile within Delta chi2 = 1 over this share of the range is flat
 JOINT_ITERATIONS = 2        # Jacobians of the joint refit
@@ -256,9 +262,12 @@ def _car_value(base: Baseline, key: str, overrides: dict) -> float:
 def nuisance_tolerance(base: Baseline) -> dict[str, float]:
     """Each nuisance's half-width (:data:`NUISANCE_HALF_WIDTH`) in the units of the catalogue
     parameter it is fitted as (:data:`NUISANCE_FITTED_AS`): the added mass in kg (0.5 % of
-    the baseline car's chassis mass), the drag scale as a share (1 % of the baseline's)."""
-    return {NUISANCE_FITTED_AS[key]: abs(_car_value(base, key, base.overrides)) * half
-            for key, half in NUISANCE_HALF_WIDTH.items()}
+    the baseline car's chassis mass), the drag scale as a share (1 % of the baseline's); and
+    the calm day's wind speed in m/s (:data:`CALM_WIND_MPS`)."""
+    tol = {NUISANCE_FITTED_AS[key]: abs(_car_value(base, key, base.overrides)) * half
+           for key, half in NUISANCE_HALF_WIDTH.items()}
+    tol["environment.wind_speed_mps"] = CALM_WIND_MPS
+    return tol
 
 
 def nuisance_shifts(base: Baseline, jm: "JointModel", best: Point, J: np.ndarray) -> np.ndarray:

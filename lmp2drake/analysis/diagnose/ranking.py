@@ -78,14 +78,25 @@ def aic(sse: float, k: int, n_eff: int) -> float:
     return n_eff * math.log(max(sse, 1e-12) / n_eff) + 2 * k
 
 
+# A (docs/assumptions.d/diagnosis.md): a screened cause is fitted when its predicted drop is at
+# least this share of the step's best, or would be significant by itself (session 10: the
+# share alone left out rear grip x0.949's tyre_balance, predicted 564 against the best's 4770,
+# in session 9's draw 6 case 03: a quadratic through probes at +-half the range under-predicts
+# a balance change near the limit).
+SHARE_OF_BEST = 0.2
+
+
 def fit_candidates(base: Baseline, screened: list[dict], sse0: float, n_eff: int,
                    progress=None, held: Held | None = None, limit: int = MAX_FITTED) -> list[dict]:
-    """Fit the plausible screened causes (predicted drop >= 20 % of the best, at most
+    """Fit the plausible screened causes (predicted drop >= 20 % of the best, or enough to be
+    significant on the held model by itself, :func:`.screening.significant_drop`; at most
     ``limit``) on top of the held causes, scored against the baseline and sorted by SSE."""
     say = progress or (lambda msg: None)
     top = [c for c in screened if c["predicted_sse_drop"] > 0.0]
     if top:
-        cut = 0.2 * top[0]["predicted_sse_drop"]
+        cut = SHARE_OF_BEST * top[0]["predicted_sse_drop"]
+        if held is not None:
+            cut = min(cut, significant_drop(held))
         top = [c for c in top if c["predicted_sse_drop"] >= cut][:limit]
     fits = []
     for c in top:
@@ -111,8 +122,9 @@ MIN_RELEVANT_FRACTION = 0.02
 def relevance(effect: Effect, theta: dict, tolerance: dict | None = None) -> float:
     """The largest distance of a fitted parameter from nominal beyond the model's own
     tolerance for it (``tolerance``: half-widths by key, :func:`.identifiability.nuisance_tolerance`:
-    the +-0.5 % mass and +-1 % Cd a real car differs from its parameter file by), as a share
-    of its range (the wind: its speed over the speed range)."""
+    the +-0.5 % mass and +-1 % Cd a real car differs from its parameter file by, the calm
+    day's 1.5 m/s of wind), as a share of its range (the wind: its speed over the speed
+    range)."""
     tol = tolerance or {}
     return max(max(abs(theta[p.key] - p.nominal) - tol.get(p.key, 0.0), 0.0) / (p.hi - p.lo)
                for p in effect.fitted if p.unit != "deg")
