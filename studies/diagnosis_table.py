@@ -131,6 +131,7 @@ def run_case(case: dict, track) -> dict:
                          "road": d.get("road"),
                          # what the forward selection saw: each step's gate and screening
                          "driver_gate": d.get("driver_gate"),
+                         "pair_searches": d.get("pair_searches"),
                          "screening_steps": [[{k: c[k] for k in (
                                                   "name", "predicted_sse_drop",
                                                   "linear_drop_held_fixed",

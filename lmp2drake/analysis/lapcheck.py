@@ -74,7 +74,8 @@ def check_length(measured: pd.DataFrame, track) -> None:
 def heading_correlation(measured: pd.DataFrame, track) -> tuple[float, float, float, float] | None:
     """(mean heading cosine, map-matched distance (m), odometer over the same fixes (m), share
     of the fixes' path within :data:`MATCH_OFFSET_M` of the centreline) of the log's GPS fixes
-    on ``track``; None without a GPS path of :data:`MIN_TRACK_M` / 2.
+    on ``track``; None without a GPS path of :data:`MIN_TRACK_M` / 2. The odometer is NaN
+    when the log has no ``distance_m``.
 
     The cosine is between each step's course and the track's heading at the step's midpoint,
     weighted by the step length: +1 on a lap driven the track's way, -1 the opposite way."""
@@ -82,7 +83,9 @@ def heading_correlation(measured: pd.DataFrame, track) -> tuple[float, float, fl
     if fixes is None:
         return None
     x, y, ok = fixes
-    odo = measured["distance_m"].to_numpy(float)[ok]
+    # without an odometer (a GPS-only file read without distance_m) the length is not checked
+    odo = (measured["distance_m"].to_numpy(float)[ok] if "distance_m" in measured
+           else np.full(int(np.count_nonzero(ok)), np.nan))
     s, n = track.project(x, y)
     dx, dy = np.diff(x), np.diff(y)
     step = np.hypot(dx, dy)
@@ -170,6 +173,9 @@ def check_track(measured: pd.DataFrame, track) -> list[str]:
         if corr < HEADING_FOLLOWS:
             raise InputError(f"{src}: GPS: expected the course of track {track.name!r} (heading "
                              f"correlation > {HEADING_FOLLOWS:g}), found {corr:.2f}")
+        if not np.isfinite(odo):
+            return [f"{src}: direction checked on GPS (heading correlation {corr:.2f}); length "
+                    f"not checked (no distance_m channel)"]
         if matched > 0 and abs(odo / matched - 1.0) > LAP_LENGTH_TOL:
             raise InputError(f"{src}: distance_m: {odo:.0f} m logged over {matched:.0f} m of "
                              f"track {track.name!r} map-matched from GPS, expected within "

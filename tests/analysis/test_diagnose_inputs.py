@@ -279,3 +279,17 @@ def test_report_and_cli_text_name_the_channel_an_unavailable_cause_needs(tmp_pat
     assert "| tyre_asymmetry | needs channel ay_mps2 or steering_wheel_angle_rad |" in md
     assert "  unavailable tyre_asymmetry: needs channel ay_mps2 or steering_wheel_angle_rad" \
         in _text(r).splitlines()
+
+
+def test_a_gps_log_without_an_odometer_is_checked_for_direction_only(zw):
+    """``lapcheck.check_track`` called on a log without distance_m (a GPS-only file read
+    as it is): the course still follows the track (cosine +1 on the kinematic lap) and the
+    note says the length was not checked, instead of a KeyError; the same log driven the
+    other way is still refused."""
+    from lmp2drake.analysis.lapcheck import check_track
+
+    notes = check_track(kinematic_lap(zw).drop(columns=["distance_m"]), zw)
+    assert len(notes) == 1 and "heading correlation 1.00" in notes[0], notes
+    assert notes[0].endswith("length not checked (no distance_m channel)")
+    with pytest.raises(InputError, match="opposite direction"):
+        check_track(kinematic_lap(zw, reverse=True).drop(columns=["distance_m"]), zw)

@@ -110,9 +110,17 @@ def report_md(r: dict, out: Path) -> str:
             ev = c["evidence"]
             removed = (ev.get("dropped") or {}).get("why")
             won = "yes" if ev["winner"] else (f"removed: {removed}" if removed else "")
+            if ev.get("fitted_as_a_pair_with"):
+                won += f" (fitted as a pair with {', '.join(ev['fitted_as_a_pair_with'])})"
             lines.append(f"| {c['name']} | {ps} | {ev['sse_drop_pct']:.0f} % | {ev['delta_aic']:.1f} | "
                          f"{ev['p_value']:.2g} | {won} |")
         lines.append("")
+    for ps in r.get("pair_searches") or []:
+        c = ps["conflicted"]
+        lines += [f"Pair search: {c['name']} cut the SSE of some channels by {c['credit']:.4g} and "
+                  f"raised the others' by {c['worse']:.4g}; fitted with "
+                  f"{ps['causes'][-1]}: SSE {ps['sse_before']:.4g} -> {ps['sse']:.4g}, p {ps['p_step']:.2g}"
+                  f", {'accepted' if ps['accepted'] else 'not accepted'}.", ""]
     if r.get("joint_fit"):
         j = r["joint_fit"]
         lines += [f"Joint refit of the winners: SSE {j['sse_before']:.4g} -> {j['sse']:.4g} "

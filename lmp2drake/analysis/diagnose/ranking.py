@@ -49,6 +49,12 @@ from lmp2drake.analysis.diagnose.masked import (
     masked_candidates,
     refit_held,
 )
+from lmp2drake.analysis.diagnose.pairs import (
+    CREDIT_SHARE,
+    conflicted_cause,
+    pair_members,
+    partner_search,
+)
 from lmp2drake.analysis.diagnose.road import road_forbids
 from lmp2drake.analysis.diagnose.screening import Held, baseline_held, screen, significant_drop
 from lmp2drake.analysis.diagnose.surface import Point, u_of
@@ -242,7 +248,8 @@ DRIVER_FIT_ITERATIONS = 6
 
 
 def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
-                   driver_gate=None, driver_check=None) -> tuple[list, list, list, list]:
+                   driver_gate=None, driver_check=None,
+                   pair_log: list | None = None) -> tuple[list, list, list, list]:
     """(winners, every fit tried, screenings, driver gates) by forward selection with
     re-screening: screen every cause against the current model, fit the best, accept it
     only when it is significant itself (F-test of the extended model against the previous one at
@@ -262,14 +269,23 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     ``driver_check(held, fitted_log) -> dict`` (:func:`.capability.driver_choices_moved`):
     a driver fit may be accepted only when it ``moved`` our driver's own choices beyond
     their tolerance. Each step's gate is returned (``driver gates``, with the step, the held
-    causes and the check of the fit)."""
+    causes and the check of the fit).
+
+    At the first step a conflicted cause (:mod:`.pairs`) gets a partner search; the pair,
+    fitted together, is accepted in place of the step's best single fit when it passes the
+    same tests (all its parameters counted) with a lower SSE, and each of its two causes then
+    passes the backward check beside the other. ``pair_log``: a list that gets each search's
+    record."""
     say = progress or (lambda msg: None)
+    pair_log = [] if pair_log is None else pair_log
     held = baseline_held(base)
     tol = nuisance_tolerance(base)
     sse_prev, k_prev = sse0, 0
     winners, tried, screenings, gates = [], [], [], []
     J_held = None       # the held causes' Jacobian at the held model (.masked)
     for step in range(MAX_CAUSES):
+        if len(winners) >= MAX_CAUSES:      # a pair accepted at the first step counts two
+            break
         say(f"screening (step {step + 1})")
         scr = screen(base, say, held)
         fits = fit_candidates(base, scr, sse0, n_eff, say, held,
@@ -323,6 +339,31 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                                 and f.get("choices_moved", {}).get("moved", True))
         tried += fits
         best = next((f for f in fits if f["significant"]), None)
+        if step == 0 and DRIVER_NUISANCE.name not in held.names and MAX_CAUSES >= 2:
+            # two causes that explain the lap only together (.pairs): searched at the first
+            # step, where nothing is held (later, .masked frees the held causes)
+            pair = pair_step(base, scr, fits, held, sse0, sse_prev, k_prev, n_eff, tol, say)
+            if pair is not None:
+                pair_log.append(pair["record"])
+                if pair["record"]["accepted"] and (best is None or pair["point"].sse < best["sse"]):
+                    members = pair["members"]
+                    say("accepted the pair " + " + ".join(m["name"] for m in members)
+                        + f" (p = {pair['record']['p_step']:.2g})")
+                    winners.extend(members)
+                    pt = pair["point"]
+                    sse_prev, k_prev = pt.sse, k_prev + pair["record"]["k"]
+                    car, sensor = (dict(x) for x in pair["overrides"])
+                    al, log = pt.al, pt.log
+                    # each of the two must stay significant beside the other refitted alone
+                    gone, state = backward_check(base, winners, car, sensor, (al, log, sse_prev),
+                                                 k_prev, n_eff, say, tol, check_newest=True)
+                    if gone:
+                        car, sensor, (al, log, sse_prev), k_prev = state
+                        winners = [w for w in winners if w not in gone]
+                        pair["record"]["removed_by_backward_check"] = [w["name"] for w in gone]
+                    J_held = None
+                    held = Held(car, sensor, al, log, tuple(w["name"] for w in winners))
+                    continue
         if best is None:
             break
         say(f"accepted {best['name']} (p = {best['p_step']:.2g}, dAIC = {best['delta_aic_step']:.1f})")
@@ -362,8 +403,51 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     return winners, tried, screenings, gates
 
 
+def pair_step(base: Baseline, scr: list[dict], fits: list[dict], held: Held, sse0: float,
+              sse_prev: float, k_prev: int, n_eff: int, tol: dict, progress=None) -> dict | None:
+    """The step's pair (:mod:`.pairs`), or None when no screened cause is conflicted enough
+    to search a partner for: ``{"record", "point", "overrides", "members"}``, ``record`` with
+    the test results (the F-test and AIC of the pair against the previous model with all its
+    parameters counted, the test without its best 200 m block, each cause's relevance) and
+    ``accepted``."""
+    thr = significant_drop(held)
+    conf = conflicted_cause(scr, len(base.al), thr)
+    if conf is None:
+        return None
+    best_drop = max([f.get("sse_prev", sse_prev) - f["sse"] for f in fits] + [0.0])
+    if conf["credit"] < CREDIT_SHARE * best_drop:
+        return None
+    pr = partner_search(base, [], held, conf, progress)
+    if pr is None:
+        return None
+    pt = pr["point"]
+    k = sum(len(e.fitted) for e in pr["effects"])
+    p_step = f_test(sse_prev, pt.sse, k, n_eff - k_prev) if pt.sse < sse_prev else 1.0
+    d_aic = aic(pt.sse, k_prev + k, n_eff) - aic(sse_prev, k_prev, n_eff)
+    blocks = drop_by_block(base, held.al, pt.al)
+    p_loo = p_without_best_block(blocks, k, n_eff, k_prev)
+    rel = {e.name: relevance(e, th, tol) for e, th in zip(pr["effects"], pr["thetas"])}
+    accepted = (p_step < P_SIGNIFICANT and d_aic < 0.0 and min(rel.values()) >= MIN_RELEVANT_FRACTION
+                and (p_loo is None or p_loo < P_SIGNIFICANT))
+    record = {"conflicted": {k_: v for k_, v in conf.items() if k_ != "u"},
+              "partner_screening": pr["partner_screening"],
+              "causes": [e.name for e in pr["effects"]], "thetas": pr["thetas"], "k": k,
+              "sse": pt.sse, "sse_before": sse_prev, "p_step": p_step, "delta_aic": d_aic,
+              "p_without_best_block": p_loo, "relevance": rel, "accepted": bool(accepted)}
+    shared = {"step": 1, "held": list(held.names), "sse_prev": sse_prev,
+              "sse_drop_by_block": blocks, "p_step_without_best_block": p_loo,
+              "p_step": p_step, "delta_aic_step": d_aic, "spread": True, "significant": True,
+              "p_value": f_test(sse0, pt.sse, k, n_eff),
+              "aic": n_eff * math.log(max(pt.sse, 1e-12) / n_eff) + 2 * k}
+    members = pair_members(pr, 0, shared)
+    for m in members:
+        m["relevance"] = rel[m["name"]]
+    return {"record": record, "point": pt, "overrides": pr["overrides"], "members": members}
+
+
 def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict, now: tuple,
-                   k_now: int, n_eff: int, progress=None, tolerance: dict | None = None):
+                   k_now: int, n_eff: int, progress=None, tolerance: dict | None = None,
+                   check_newest: bool = False):
     """Each held cause but the newest (accepted on its own test just now): removed when it is
     no longer relevant (:data:`MIN_RELEVANT_FRACTION` at its current value) or no longer
     significant beside the others: the F-test and AIC of the extended model against the
@@ -372,14 +456,17 @@ def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict,
     for two found later (the session-8 held-out draw's case 04, drag x1.169 + 24.5 kg: engine
     x0.986 at step 1, then mass 18.3 kg and drag 1.088 beside it, SSE 160; without the engine
     the two refit to 24.8 kg and 1.154, SSE 118). ``now``: (aligned frame, simulated log,
-    SSE) of the extended model (``car``, ``sensor`` its overrides, ``k_now`` parameters).
+    SSE) of the extended model (``car``, ``sensor`` its overrides, ``k_now`` parameters);
+    ``check_newest``: the newest as well (a pair accepted together, :func:`pair_step`).
     Returns (the removed winners, each with ``dropped``: why; the model without them as
     (car, sensor, (al, log, sse), k)); the others' values are updated in place to their
     refit without the removed ones."""
     say = progress or (lambda msg: None)
     gone = []
     al, log, sse = now
-    for w in list(winners[:-1]):
+    for w in list(winners if check_newest else winners[:-1]):
+        if w in gone:
+            continue
         rest = [x for x in winners if x is not w and x not in gone]
         k = len(w["effect"].fitted)
         rel = relevance(w["effect"], w["theta"], tolerance)
@@ -489,6 +576,7 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
                          "p_value_vs_baseline": f["p_value"],
                          "significant": f["significant"], "winner": win,
                          "fitted_with_held_free": bool(f.get("held_free")),
+                         "fitted_as_a_pair_with": f.get("pair_with"),
                          "sse_drop_by_block": f.get("sse_drop_by_block"),
                          "p_value_without_best_block": f.get("p_step_without_best_block"),
                          "dropped": f.get("dropped"),
