@@ -42,6 +42,7 @@ HELD_OUT_SEED_3 = 24_1227  # session 8: a fourth, after the changes that draw's 
 HELD_OUT_SEED_4 = 24_1228  # session 9: a fifth, after the nuisance-aware relevance and the Z_NAMED removal
 HELD_OUT_SEED_5 = 24_1229  # session 9: a sixth, after the gain-from-one-place and range-end rules (draw 5 drove them)
 HELD_OUT_SEED_6 = 24_1230  # session 10: a seventh, after the calm-day wind, the refuted-cause verdict and the significance cut on screening (draw 6 drove them)
+HELD_OUT_SEED_7 = 24_1231  # session 10: an eighth, after the pair search (draw 7's case 00 drove it)
 N_DEFAULT = 20
 OUT_DEFAULT = ROOT / "studies" / "results" / "diagnosis_table"
 MAGNITUDE_TOL = 0.25    # of the deviation from nominal (the in-model tests' criterion)
