@@ -43,6 +43,7 @@ HELD_OUT_SEED_4 = 24_1228  # session 9: a fifth, after the nuisance-aware releva
 HELD_OUT_SEED_5 = 24_1229  # session 9: a sixth, after the gain-from-one-place and range-end rules (draw 5 drove them)
 HELD_OUT_SEED_6 = 24_1230  # session 10: a seventh, after the calm-day wind, the refuted-cause verdict and the significance cut on screening (draw 6 drove them)
 HELD_OUT_SEED_7 = 24_1231  # session 10: an eighth, after the pair search (draw 7's case 00 drove it)
+HELD_OUT_SEED_8 = 25_0101  # session 10: a ninth, at draw 8's code (only the pair record's passed/taken fields added): the repeat
 N_DEFAULT = 20
 OUT_DEFAULT = ROOT / "studies" / "results" / "diagnosis_table"
 MAGNITUDE_TOL = 0.25    # of the deviation from nominal (the in-model tests' criterion)

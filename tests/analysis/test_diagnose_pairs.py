@@ -69,3 +69,14 @@ def test_a_pair_becomes_two_fits_that_share_its_test():
     assert m[1]["sse"] == pytest.approx(207.0) and m[1]["p_step"] == 1e-40
     assert math.isnan(m[0]["uncertainty"]["chassis.added_mass_kg"])
     assert m[1]["car"] == {"tyre.lateral_offset_N": 120.0} and m[1]["sensor"] == {}
+
+
+def test_the_report_says_what_became_of_a_pair_search():
+    """Draw 8's case 13 (a rough road): the pair tyre_longitudinal + wind passed its tests,
+    but the driver's fit had the lower SSE; the report must not call the pair accepted."""
+    from lmp2drake.analysis.diagnose.outputs import _pair_outcome
+
+    assert _pair_outcome({"passed": True, "taken": False}) == \
+        "passed its tests, but a single cause fitted better"
+    assert _pair_outcome({"passed": True, "taken": True}) == "taken"
+    assert _pair_outcome({"passed": False}) == "refused by its tests"

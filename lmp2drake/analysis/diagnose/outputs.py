@@ -120,7 +120,7 @@ def report_md(r: dict, out: Path) -> str:
         lines += [f"Pair search: {c['name']} cut the SSE of some channels by {c['credit']:.4g} and "
                   f"raised the others' by {c['worse']:.4g}; fitted with "
                   f"{ps['causes'][-1]}: SSE {ps['sse_before']:.4g} -> {ps['sse']:.4g}, p {ps['p_step']:.2g}"
-                  f", {'accepted' if ps['accepted'] else 'not accepted'}.", ""]
+                  f", {_pair_outcome(ps)}.", ""]
     if r.get("joint_fit"):
         j = r["joint_fit"]
         lines += [f"Joint refit of the winners: SSE {j['sse_before']:.4g} -> {j['sse']:.4g} "
@@ -184,3 +184,10 @@ def report_md(r: dict, out: Path) -> str:
     for n in r["notes"]:
         lines.append(f"- note: {n}")
     return "\n".join(lines) + "\n"
+
+
+def _pair_outcome(ps: dict) -> str:
+    """What became of a pair search (:func:`.ranking.pair_step`)."""
+    if not ps.get("passed"):
+        return "refused by its tests"
+    return "taken" if ps.get("taken") else "passed its tests, but a single cause fitted better"

@@ -345,7 +345,9 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
             pair = pair_step(base, scr, fits, held, sse0, sse_prev, k_prev, n_eff, tol, say)
             if pair is not None:
                 pair_log.append(pair["record"])
-                if pair["record"]["accepted"] and (best is None or pair["point"].sse < best["sse"]):
+                taken = pair["record"]["passed"] and (best is None or pair["point"].sse < best["sse"])
+                pair["record"]["taken"] = bool(taken)
+                if taken:
                     members = pair["members"]
                     say("accepted the pair " + " + ".join(m["name"] for m in members)
                         + f" (p = {pair['record']['p_step']:.2g})")
@@ -409,7 +411,8 @@ def pair_step(base: Baseline, scr: list[dict], fits: list[dict], held: Held, sse
     to search a partner for: ``{"record", "point", "overrides", "members"}``, ``record`` with
     the test results (the F-test and AIC of the pair against the previous model with all its
     parameters counted, the test without its best 200 m block, each cause's relevance) and
-    ``accepted``."""
+    ``passed`` (the forward selection adds ``taken``: passed and better than the step's best
+    single fit)."""
     thr = significant_drop(held)
     conf = conflicted_cause(scr, len(base.al), thr)
     if conf is None:
@@ -433,7 +436,7 @@ def pair_step(base: Baseline, scr: list[dict], fits: list[dict], held: Held, sse
               "partner_screening": pr["partner_screening"],
               "causes": [e.name for e in pr["effects"]], "thetas": pr["thetas"], "k": k,
               "sse": pt.sse, "sse_before": sse_prev, "p_step": p_step, "delta_aic": d_aic,
-              "p_without_best_block": p_loo, "relevance": rel, "accepted": bool(accepted)}
+              "p_without_best_block": p_loo, "relevance": rel, "passed": bool(accepted)}
     shared = {"step": 1, "held": list(held.names), "sse_prev": sse_prev,
               "sse_drop_by_block": blocks, "p_step_without_best_block": p_loo,
               "p_step": p_step, "delta_aic_step": d_aic, "spread": True, "significant": True,
