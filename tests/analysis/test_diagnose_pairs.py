@@ -62,7 +62,7 @@ def test_a_pair_becomes_two_fits_that_share_its_test():
     pt = _pt([62.0, 120.0], (51.0, 89.0, 45.0, 22.0))
     pair = {"effects": [mass, asym], "point": pt,
             "thetas": [{"chassis.added_mass_kg": 62.0}, {"tyre.lateral_offset_N": 120.0}]}
-    m = pair_members(pair, 0, {"p_step": 1e-40, "step": 1})
+    m = pair_members(pair, {"p_step": 1e-40, "step": 1})
     assert [x["name"] for x in m] == ["mass", "tyre_asymmetry"]
     assert m[0]["theta"] == {"chassis.added_mass_kg": 62.0} and m[0]["k"] == 1
     assert m[0]["pair_with"] == ["tyre_asymmetry"] and m[1]["pair_with"] == ["mass"]

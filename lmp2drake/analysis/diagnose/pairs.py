@@ -14,7 +14,7 @@ lot (its *credit*: the sum of the channels' drops) while it makes others worse b
 When the most credited conflicted cause could account for as much of the lap as the step's
 best single fit (credit at least :data:`CREDIT_SHARE` of that fit's drop), it is held at that
 probe, every other cause is screened on top of it, and the pair with the best partner is
-fitted together (with the causes held so far free: :func:`.identifiability.joint_fit`). The
+fitted together (:func:`.identifiability.joint_fit`). The
 pair competes with the step's single fits on the same F-test and AIC for its parameters, its
 best 200 m block left out as well; once accepted, each of its two causes must stay
 significant beside the other refitted without it (the backward check, :mod:`.ranking`).
@@ -51,7 +51,8 @@ def conflicted_cause(screened: list[dict], n_grid: int, threshold: float) -> dic
     """The car cause whose screening probe gains most on the channels it improves (credit,
     normalised SSE) while it makes the others worse by at least :data:`WORSE_SHARE` of that,
     among those with a credit of at least ``threshold`` (the drop that would be significant
-    by itself): ``{"name", "u", "theta", "credit", "worse"}``, or None."""
+    by itself): ``{"name", "theta", "credit", "worse"}`` (``theta``: the probe's values), or
+    None."""
     best = None
     for row in screened:
         pts = row.get("points")
@@ -64,56 +65,50 @@ def conflicted_cause(screened: list[dict], n_grid: int, threshold: float) -> dic
             credit, worse = float(d[d > 0].sum()), float(-d[d < 0].sum())
             if credit >= threshold and worse >= WORSE_SHARE * credit and (
                     best is None or credit > best["credit"]):
-                best = {"name": e.name, "u": np.asarray(p.u, float),
-                        "theta": theta_of(e, np.asarray(p.u, float)),
+                best = {"name": e.name, "theta": theta_of(e, np.asarray(p.u, float)),
                         "credit": credit, "worse": worse}
     return best
 
 
-def partner_search(base: Baseline, winners: list[dict], held: Held, conflicted: dict,
-                   progress=None) -> dict | None:
-    """Hold the conflicted cause at its probe on top of ``held``, screen every other cause on
-    top of it, and fit the pair with the best partner together with the held causes
-    (``winners``, free). Returns ``{"effects", "thetas", "point", "jacobian",
-    "partner_screening", "conflicted"}`` (``thetas`` in the order of ``effects``: the held
-    causes', then the pair's), or None when no cause gains on top of it."""
+def partner_search(base: Baseline, conflicted: dict, progress=None) -> dict | None:
+    """On the baseline (nothing held: the first step), hold the conflicted cause at its probe,
+    screen every other cause on top of it, and fit the pair with the best partner together.
+    Returns ``{"effects", "thetas", "overrides", "point", "partner_screening"}`` (``thetas``
+    in the order of ``effects``: the conflicted cause's, the partner's), or None when no cause
+    gains on top of it."""
     say = progress or (lambda msg: None)
     e = get_effect(conflicted["name"])
     say(f"{e.name} fixes some channels and spoils others: screening a partner on top of it")
-    car = dict(held.car)
-    sensor = dict(held.sensor)
+    car, sensor = {}, {}
     (sensor if e.target == "sensor" else car).update(conflicted["theta"])
     al, _, log = evaluate(base, car, sensor)
-    on_top = Held(car, sensor, al, log, tuple(held.names) + (e.name,))
-    scr = [r for r in screen(base, say, on_top)
+    scr = [r for r in screen(base, say, Held(car, sensor, al, log, (e.name,)))
            if r["name"] != DRIVER_NUISANCE.name and r["predicted_sse_drop"] > 0.0]
     if not scr:
         return None
     partner = scr[0]
     pe = get_effect(partner["name"])
-    effects = [w["effect"] for w in winners] + [e, pe]
-    jm = JointModel(effects)
-    say(f"fitting the pair {e.name} + {pe.name}"
-        + (f" with {', '.join(w['name'] for w in winners)} free" if winners else ""))
-    u0 = jm.u_of([w["theta"] for w in winners] + [conflicted["theta"], partner["theta"]])
-    pt, J = joint_fit(base, jm, u0, iterations=PAIR_ITERATIONS)
-    return {"effects": effects, "thetas": jm.thetas(pt.u), "overrides": jm.overrides(pt.u),
-            "point": pt, "jacobian": J, "conflicted": dict(conflicted, u=conflicted["u"].tolist()),
+    jm = JointModel([e, pe])
+    say(f"fitting the pair {e.name} + {pe.name}")
+    pt, _ = joint_fit(base, jm, jm.u_of([conflicted["theta"], partner["theta"]]),
+                      iterations=PAIR_ITERATIONS)
+    return {"effects": jm.effects, "thetas": jm.thetas(pt.u), "overrides": jm.overrides(pt.u),
+            "point": pt,
             "partner_screening": [{"name": r["name"], "predicted_sse_drop": r["predicted_sse_drop"]}
                                   for r in scr[:6]]}
 
 
-def pair_members(pair: dict, n_held: int, shared: dict) -> list[dict]:
+def pair_members(pair: dict, shared: dict) -> list[dict]:
     """The pair's two causes as forward-selection fits (the fields the ranking and the
     report read), each with the pair's ``shared`` test results; their uncertainty comes from
     the joint refit at the end (NaN until then)."""
     pt = pair["point"]
     out = []
-    for e, th in zip(pair["effects"][n_held:], pair["thetas"][n_held:]):
+    for e, th in zip(pair["effects"], pair["thetas"]):
         out.append(dict(shared, name=e.name, effect=e, theta=dict(th),
                         uncertainty={p.key: math.nan for p in e.fitted}, correlation=[],
                         sse=pt.sse, al=pt.al, sim_log=pt.log, history=[], k=len(e.fitted),
                         sensor=dict(th) if e.target == "sensor" else {},
                         car=dict(th) if e.target == "car" else {},
-                        pair_with=[x.name for x in pair["effects"][n_held:] if x is not e]))
+                        pair_with=[x.name for x in pair["effects"] if x is not e]))
     return out

@@ -73,7 +73,7 @@ def _scored(f: dict, e: Effect, sse0: float, n_eff: int) -> dict:
     """A fit of ``e`` with its parameter count, AIC and p-value against the baseline."""
     k = len(e.fitted)
     f["k"] = k
-    f["aic"] = n_eff * math.log(max(f["sse"], 1e-12) / n_eff) + 2 * k
+    f["aic"] = aic(f["sse"], k, n_eff)
     f["p_value"] = f_test(sse0, f["sse"], k, n_eff)
     f["effect"] = e
     return f
@@ -420,7 +420,7 @@ def pair_step(base: Baseline, scr: list[dict], fits: list[dict], held: Held, sse
     best_drop = max([f.get("sse_prev", sse_prev) - f["sse"] for f in fits] + [0.0])
     if conf["credit"] < CREDIT_SHARE * best_drop:
         return None
-    pr = partner_search(base, [], held, conf, progress)
+    pr = partner_search(base, conf, progress)
     if pr is None:
         return None
     pt = pr["point"]
@@ -430,19 +430,19 @@ def pair_step(base: Baseline, scr: list[dict], fits: list[dict], held: Held, sse
     blocks = drop_by_block(base, held.al, pt.al)
     p_loo = p_without_best_block(blocks, k, n_eff, k_prev)
     rel = {e.name: relevance(e, th, tol) for e, th in zip(pr["effects"], pr["thetas"])}
-    accepted = (p_step < P_SIGNIFICANT and d_aic < 0.0 and min(rel.values()) >= MIN_RELEVANT_FRACTION
-                and (p_loo is None or p_loo < P_SIGNIFICANT))
-    record = {"conflicted": {k_: v for k_, v in conf.items() if k_ != "u"},
+    passed = (p_step < P_SIGNIFICANT and d_aic < 0.0 and min(rel.values()) >= MIN_RELEVANT_FRACTION
+              and (p_loo is None or p_loo < P_SIGNIFICANT))
+    record = {"conflicted": conf,
               "partner_screening": pr["partner_screening"],
               "causes": [e.name for e in pr["effects"]], "thetas": pr["thetas"], "k": k,
               "sse": pt.sse, "sse_before": sse_prev, "p_step": p_step, "delta_aic": d_aic,
-              "p_without_best_block": p_loo, "relevance": rel, "passed": bool(accepted)}
+              "p_without_best_block": p_loo, "relevance": rel, "passed": bool(passed)}
     shared = {"step": 1, "held": list(held.names), "sse_prev": sse_prev,
               "sse_drop_by_block": blocks, "p_step_without_best_block": p_loo,
               "p_step": p_step, "delta_aic_step": d_aic, "spread": True, "significant": True,
               "p_value": f_test(sse0, pt.sse, k, n_eff),
-              "aic": n_eff * math.log(max(pt.sse, 1e-12) / n_eff) + 2 * k}
-    members = pair_members(pr, 0, shared)
+              "aic": aic(pt.sse, k, n_eff)}
+    members = pair_members(pr, shared)
     for m in members:
         m["relevance"] = rel[m["name"]]
     return {"record": record, "point": pt, "overrides": pr["overrides"], "members": members}
