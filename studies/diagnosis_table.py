@@ -44,6 +44,8 @@ HELD_OUT_SEED_5 = 24_1229  # session 9: a sixth, after the gain-from-one-place a
 HELD_OUT_SEED_6 = 24_1230  # session 10: a seventh, after the calm-day wind, the refuted-cause verdict and the significance cut on screening (draw 6 drove them)
 HELD_OUT_SEED_7 = 24_1231  # session 10: an eighth, after the pair search (draw 7's case 00 drove it)
 HELD_OUT_SEED_8 = 25_0101  # session 10: a ninth, at draw 8's code (only the pair record's passed/taken fields added): the repeat
+HELD_OUT_SEED_9 = 25_0102  # session 11: a tenth, after the Gauss-Newton start and local scan in screening and the swap check (draws 7-9 drove them)
+HELD_OUT_SEED_10 = 25_0103  # session 11: an eleventh, at draw 10's code: the repeat
 N_DEFAULT = 20
 OUT_DEFAULT = ROOT / "studies" / "results" / "diagnosis_table"
 MAGNITUDE_TOL = 0.25    # of the deviation from nominal (the in-model tests' criterion)
@@ -134,6 +136,7 @@ def run_case(case: dict, track) -> dict:
                          # what the forward selection saw: each step's gate and screening
                          "driver_gate": d.get("driver_gate"),
                          "pair_searches": d.get("pair_searches"),
+                         "swap_checks": d.get("swap_checks"),
                          "screening_steps": [[{k: c[k] for k in (
                                                   "name", "predicted_sse_drop",
                                                   "linear_drop_held_fixed",

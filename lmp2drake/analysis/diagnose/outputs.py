@@ -112,6 +112,8 @@ def report_md(r: dict, out: Path) -> str:
             won = "yes" if ev["winner"] else (f"removed: {removed}" if removed else "")
             if ev.get("fitted_as_a_pair_with"):
                 won += f" (fitted as a pair with {', '.join(ev['fitted_as_a_pair_with'])})"
+            if ev.get("took_the_place_of"):
+                won += f" (in place of {ev['took_the_place_of']}, swap check)"
             lines.append(f"| {c['name']} | {ps} | {ev['sse_drop_pct']:.0f} % | {ev['delta_aic']:.1f} | "
                          f"{ev['p_value']:.2g} | {won} |")
         lines.append("")
@@ -121,6 +123,11 @@ def report_md(r: dict, out: Path) -> str:
                   f"raised the others' by {c['worse']:.4g}; fitted with "
                   f"{ps['causes'][-1]}: SSE {ps['sse_before']:.4g} -> {ps['sse']:.4g}, p {ps['p_step']:.2g}"
                   f", {_pair_outcome(ps)}.", ""]
+    for sw in r.get("swap_checks") or []:
+        lines += [f"Swap check: {sw['rival']} in place of {sw['winner']} (both fitted at step "
+                  f"{sw['step']}): SSE {sw['sse_winner']:.4g} with {sw['winner']}, "
+                  f"{sw['sse_rival']:.4g} with {sw['rival']}; "
+                  + ("swapped." if sw["swapped"] else f"{sw['winner']} kept."), ""]
     if r.get("joint_fit"):
         j = r["joint_fit"]
         lines += [f"Joint refit of the winners: SSE {j['sse_before']:.4g} -> {j['sse']:.4g} "

@@ -124,14 +124,15 @@ def _diagnose(measured, car, track, overrides, out_dir, progress, pool) -> dict:
               "baseline_sse": sse0, "n_effective": n_eff, "mode": "qss", "mode_note": MODE_NOTE}
     winners, al_after, sim_after = [], base.al, base.sim_log
     if disc:
-        pairs = []
+        pairs, swaps = [], []
         winners, fits, screenings, gates = forward_select(base, sse0, n_eff, say,
                                                           driver_gate=driver_gate(base, measured),
                                                           driver_check=lambda held, log:
                                                           driver_choices_moved(base, held, log),
-                                                          pair_log=pairs)
+                                                          pair_log=pairs, swap_log=swaps)
         result["driver_gate"] = gates
         result["pair_searches"] = pairs
+        result["swap_checks"] = swaps
         result["screening"] = screenings[0]
         result["screening_steps"] = screenings
         winners, joint, al_after, sim_after = joint_refit(base, winners, sse0, n_eff, say)

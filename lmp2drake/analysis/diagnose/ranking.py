@@ -249,7 +249,8 @@ DRIVER_FIT_ITERATIONS = 6
 
 def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                    driver_gate=None, driver_check=None,
-                   pair_log: list | None = None) -> tuple[list, list, list, list]:
+                   pair_log: list | None = None,
+                   swap_log: list | None = None) -> tuple[list, list, list, list]:
     """(winners, every fit tried, screenings, driver gates) by forward selection with
     re-screening: screen every cause against the current model, fit the best, accept it
     only when it is significant itself (F-test of the extended model against the previous one at
@@ -275,7 +276,8 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
     fitted together, is accepted in place of the step's best single fit when it passes the
     same tests (all its parameters counted) with a lower SSE, and each of its two causes then
     passes the backward check beside the other. ``pair_log``: a list that gets each search's
-    record."""
+    record. At the end each winner is checked against its step's rival (:func:`swap_check`;
+    ``swap_log`` gets the records)."""
     say = progress or (lambda msg: None)
     pair_log = [] if pair_log is None else pair_log
     held = baseline_held(base)
@@ -402,7 +404,85 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                 winners = [w for w in winners if w not in gone]
                 J_held = None
         held = Held(car, sensor, al, log, tuple(w["name"] for w in winners))
+    if len(winners) > 1 and DRIVER_NUISANCE.name not in held.names:
+        winners, held, sse_prev, k_prev = swap_check(base, winners, tried, held, sse_prev,
+                                                     k_prev, n_eff, say, tol, swap_log)
     return winners, tried, screenings, gates
+
+
+#: A (docs/assumptions.d/diagnosis.md): a car cause fitted at a winner's step is its rival
+#: when its own drop at that step was at least this share of the winner's.
+SWAP_SHARE = 0.5
+
+
+def swap_check(base: Baseline, winners: list[dict], tried: list[dict], held: Held,
+               sse_now: float, k_now: int, n_eff: int, progress=None,
+               tolerance: dict | None = None, log: list | None = None):
+    """Each car winner accepted alone (not a pair member) against its rival: the best
+    significant car cause fitted at the same step that is not a winner and was not removed,
+    with a drop at least :data:`SWAP_SHARE` of the winner's. The winners are refitted together
+    with the rival in the winner's place (:func:`.identifiability.joint_fit`, from their
+    values and the rival's step fit), and the rival takes the place when that model has the
+    lower AIC than the winners refitted together as they are and stays relevant
+    (:data:`MIN_RELEVANT_FRACTION`). Forward selection never looks back at a winner a later
+    cause has made second best: draw 7's case 09 (tyre grip x0.929 + drag x0.78 + wind
+    4.7 m/s) took engine x1.024 at the second step, where drag came out x0.874 (27 % drop
+    against 41 %) before the wind was found, and held it to the end.
+
+    Returns (winners, held model, SSE, parameter count) after the swaps; ``log`` gets one
+    record per check (``winner``, ``rival``, the two SSEs and AICs, ``swapped``)."""
+    say = progress or (lambda msg: None)
+    log = [] if log is None else log
+    current = None      # the winners refitted together as they are (computed when needed)
+    for w in list(winners):
+        if w["effect"].target != "car" or w.get("pair_with") \
+                or not any(w is x for x in winners):
+            continue
+        names = {x["name"] for x in winners}
+        w_drop = w["sse_prev"] - w["sse"]
+        rivals = [f for f in tried
+                  if f["step"] == w["step"] and f is not w and f["significant"]
+                  and f["effect"].target == "car" and f["name"] not in names
+                  and not f.get("dropped") and f["sse_prev"] - f["sse"] >= SWAP_SHARE * w_drop]
+        if not rivals:
+            continue
+        r = min(rivals, key=lambda f: f["sse"])
+        rest = [x for x in winners if x is not w]
+        jm = JointModel([x["effect"] for x in rest] + [r["effect"]])
+        say(f"swap check: {r['name']} in place of {w['name']}")
+        pt, _ = joint_fit(base, jm, jm.u_of([x["theta"] for x in rest] + [r["theta"]]))
+        k_new = k_now - len(w["effect"].fitted) + len(r["effect"].fitted)
+        if current is None:
+            jc = JointModel([x["effect"] for x in winners])
+            cur_pt, _ = joint_fit(base, jc, jc.u_of([x["theta"] for x in winners]))
+            if cur_pt.sse < sse_now:
+                set_thetas(winners, jc.thetas(cur_pt.u))
+                car, sensor = jc.overrides(cur_pt.u)
+                held = Held(car, sensor, cur_pt.al, cur_pt.log, held.names)
+                sse_now = cur_pt.sse
+            current = True
+        thetas = jm.thetas(pt.u)
+        rel = relevance(r["effect"], thetas[-1], tolerance)
+        a_new, a_now = aic(pt.sse, k_new, n_eff), aic(sse_now, k_now, n_eff)
+        swapped = a_new < a_now and rel >= MIN_RELEVANT_FRACTION
+        log.append({"winner": w["name"], "rival": r["name"], "step": w["step"],
+                    "sse_winner": sse_now, "sse_rival": pt.sse, "aic_winner": a_now,
+                    "aic_rival": a_new, "rival_theta": thetas[-1], "rival_relevance": rel,
+                    "swapped": bool(swapped)})
+        if not swapped:
+            continue
+        say(f"swapped {w['name']} for {r['name']} (SSE {sse_now:.1f} -> {pt.sse:.1f})")
+        w["dropped"] = {"replaced_by": r["name"], "sse_with": sse_now, "sse_with_rival": pt.sse,
+                        "why": (f"replaced by {r['name']}, fitted at the same step: the winners "
+                                f"refitted together with it in its place have the lower AIC "
+                                f"(SSE {pt.sse:.1f} against {sse_now:.1f})")}
+        r["swapped_for"] = w["name"]
+        set_thetas(rest + [r], thetas)
+        winners = [r if x is w else x for x in winners]
+        car, sensor = jm.overrides(pt.u)
+        held = Held(car, sensor, pt.al, pt.log, tuple(x["name"] for x in winners))
+        sse_now, k_now = pt.sse, k_new
+    return winners, held, sse_now, k_now
 
 
 def pair_step(base: Baseline, scr: list[dict], fits: list[dict], held: Held, sse0: float,
@@ -580,6 +660,7 @@ def ranked_causes(base: Baseline, fits: list[dict], winners: list[dict], sse0: f
                          "significant": f["significant"], "winner": win,
                          "fitted_with_held_free": bool(f.get("held_free")),
                          "fitted_as_a_pair_with": f.get("pair_with"),
+                         "took_the_place_of": f.get("swapped_for"),
                          "sse_drop_by_block": f.get("sse_drop_by_block"),
                          "p_value_without_best_block": f.get("p_step_without_best_block"),
                          "dropped": f.get("dropped"),

@@ -32,13 +32,14 @@ from lmp2drake.analysis.diagnose.surface import (
     Point,
     car_point,
     cross_probe,
-    gn_start,
+    gn_point,
     probe_overrides,
     probe_points,
     quad_min,
     theta_of,
     u_of,
     u_probes,
+    u_clip,
     u_scale,
 )
 from lmp2drake.analysis.effects import CATALOGUE, DRIVER_NUISANCE, Effect, get_effect
@@ -136,7 +137,7 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
             # -74 N and engine_power x1.03 beside drive 0.886 for 0.931). Only logger causes.
             continue
         theta0 = {p.key: p.nominal for p in e.fitted}
-        pts, start = None, None
+        pts, start, gn_drop = None, None, 0.0
         try:
             if e.target == "car":
                 say(f"screening {e.name}")
@@ -144,7 +145,8 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
                 # the fit's second start: the Gauss-Newton step on the probes' residual
                 # vectors (surface.gn_start; the SSE surface can point the wrong side)
                 if pts:
-                    start = theta_of(e, gn_start(e, pts, u_scale(e), 0.5))
+                    u_gn, gn_drop = gn_point(e, pts, u_scale(e), 0.5)
+                    start = theta_of(e, u_gn)
             elif len(e.fitted) == 1:
                 theta, sse1 = sensor_search(base, e, held.sim_log, held.sensor)
                 pred = sse0 - sse1
@@ -158,7 +160,7 @@ def screen(base: Baseline, progress=None, held: Held | None = None) -> list[dict
         row = {"name": e.name, "predicted_sse_drop": pred, "theta": theta, "points": pts,
                "start_gn": start}
         if e.target == "car":
-            row["quadratic_drop"], row["seen_drop"] = quad, seen
+            row["quadratic_drop"], row["seen_drop"], row["gn_drop"] = quad, seen, gn_drop
         out.append(row)
     _verify_between_probes(base, held, out, say)
     out.sort(key=lambda c: -c["predicted_sse_drop"])
@@ -177,6 +179,10 @@ def significant_drop(held: Held) -> float:
 #: nominal but whose quadratic puts a drop between them of at least this share of the best
 #: prediction gets one more simulation there (see :func:`_verify_between_probes`).
 VERIFY_SHARE = 0.2
+#: A (docs/assumptions.d/diagnosis.md): the Gauss-Newton start of an overshot two-sided cause
+#: is simulated beside the quadratic's minimum when the two are further apart than this (in
+#: units of the parameter's range; 0.02 of the rear grip's 0.8-1.2).
+GN_APART = 0.05
 
 
 def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) -> None:
@@ -186,9 +192,15 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
     x0.938 against probes at 0.9 and 1.1, the issue-14 table's case 02) or on its one side
     (a grade at 0.35 of the real elevation against the one probe at 0.75: case 01).
     Two-sided causes get the simulation at the quadratic's minimum when it predicts at
-    least :data:`VERIFY_SHARE` of the step's best prediction; one-sided 1-parameter causes
-    (nominal at a range end: the grade, the mass) half-way to their probe. The prediction
-    is then made again from all the points (which the fit starts from)."""
+    least :data:`VERIFY_SHARE` of the step's best prediction, and at the Gauss-Newton start
+    on the probes' residual vectors (:func:`.surface.gn_point`) when its linear model
+    predicts that much and it lies more than :data:`GN_APART` from the first: the SSE
+    surface through overshooting probes can put its minimum on the wrong side of nominal
+    (rear grip x0.943 against probes at 0.9 and 1.1, the session-10 draw 9's case 05: the
+    quadratic's minimum at 1.031, the Gauss-Newton start at 0.954 with an SSE 6 % under
+    nominal's). One-sided 1-parameter causes (nominal at a range end: the grade, the mass)
+    get one half-way to their probe. The prediction is then made again from all the points
+    (which the fit starts from)."""
     best = max((r["predicted_sse_drop"] for r in rows), default=0.0)
     if best <= 0.0:
         return
@@ -198,6 +210,7 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
         # probe inside would only measure the lap's roughness (session 6's first table
         # verified every cause here and got drag x0.96-0.99 accepted beside right single causes)
         return
+    floor = max(VERIFY_SHARE * best, needed)
     todo = []
     for r in rows:
         if r.get("seen_drop") is None or r["seen_drop"] > 0.0:
@@ -205,16 +218,64 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
         e = get_effect(r["name"])
         u0 = r["points"][0].u
         if len(e.fitted) == 1 and len(r["points"]) == 2:
-            todo.append((r, e, u0 + 0.5 * (r["points"][1].u - u0)))
-        elif r["quadratic_drop"] >= max(VERIFY_SHARE * best, needed):
-            todo.append((r, e, u_of(e, r["theta"])))
+            todo.append((r, e, [u0 + 0.5 * (r["points"][1].u - u0)]))
+            continue
+        us = [u_of(e, r["theta"])] if r["quadratic_drop"] >= floor else []
+        if r["start_gn"] is not None and r["gn_drop"] >= floor:
+            ug = u_of(e, r["start_gn"])
+            if not us or float(np.linalg.norm((ug - us[0]) / u_scale(e))) > GN_APART:
+                us.append(ug)
+        if us:
+            todo.append((r, e, us))
     if not todo:
         return
-    prefetch(base, [dict(held.car) | theta_of(e, u) for _, e, u in todo])
-    for r, e, u in todo:
-        say(f"screening {e.name}: one more probe inside the first ones")
-        pts = list(r["points"]) + [car_point(base, e, u, held.car, held.sensor)]
+    prefetch(base, [dict(held.car) | theta_of(e, u) for _, e, us in todo for u in us])
+    for r, e, us in todo:
+        say(f"screening {e.name}: {len(us)} more probe(s) inside the first ones")
+        pts = list(r["points"]) + [car_point(base, e, u, held.car, held.sensor) for u in us]
         r["theta"], r["predicted_sse_drop"], r["quadratic_drop"], r["seen_drop"] = _predict(
             e, pts, pts[0].u)
         r["points"] = pts
         r["verified"] = True
+    _scan_narrow_valleys(base, held, [r for r, e, us in todo
+                                      if len(e.fitted) == 1 and len(us) and r["seen_drop"] > 0.0
+                                      and len(r["points"]) > 2 + len(us)], say)
+
+
+#: A (docs/assumptions.d/diagnosis.md): offsets (fractions of the parameter's range) of the
+#: local scan about the best inside probe of an overshot two-sided 1-parameter cause.
+SCAN_OFFSETS = (-0.025, -0.0125, 0.0125, 0.025)
+
+
+def _scan_narrow_valleys(base: Baseline, held: Held, rows: list[dict], say) -> None:
+    """A local scan about the best point of each overshot two-sided 1-parameter cause whose
+    inside probes (:func:`_verify_between_probes`) found a point better than nominal: its
+    valley is narrower than the probes resolve, and the fit's forward-difference step
+    (``FIT_STEP``, 3 % of the range) straddles it. Rear grip x0.943 (the session-10 draw 9's
+    case 05): SSE 3956 at nominal, 3721 at the Gauss-Newton start 0.954, 145 at 0.943 and
+    2736 at 0.950: the steering-wheel angle near the limit turns on the balance. The fit
+    from 0.954 went to 0.966. :data:`SCAN_OFFSETS` (+-0.005 and +-0.01 of the rear grip's
+    range 0.8-1.2) reach it. The best point found is then the first magnitude and its drop
+    the prediction (no quadratic: it extrapolates wildly through such a valley)."""
+    todo = []
+    for r in rows:
+        e = get_effect(r["name"])
+        bestp = min(r["points"], key=lambda p: p.sse)
+        us = [u_clip(e, bestp.u + d * u_scale(e)) for d in SCAN_OFFSETS]
+        us = [u for u in us if not any(np.allclose(u, p.u) for p in r["points"])]
+        if us:
+            todo.append((r, e, us))
+    if not todo:
+        return
+    prefetch(base, [dict(held.car) | theta_of(e, u) for _, e, us in todo for u in us])
+    for r, e, us in todo:
+        say(f"screening {e.name}: a local scan of {len(us)} points about its best probe")
+        pts = list(r["points"]) + [car_point(base, e, u, held.car, held.sensor) for u in us]
+        # a quadratic through a valley this narrow extrapolates wildly (the hand-made lap of
+        # tests/analysis/test_diagnose_valleys.py put it at the range end): the best point is
+        # the first magnitude, and the drop seen there the prediction
+        bestp = min(pts, key=lambda p: p.sse)
+        r["theta"] = theta_of(e, bestp.u)
+        r["seen_drop"] = r["predicted_sse_drop"] = pts[0].sse - bestp.sse
+        r["points"] = pts
+        r["scanned"] = True

@@ -186,15 +186,21 @@ def gn_start(effect: Effect, pts: list[Point], scale: np.ndarray, radius: float)
     wrong side of nominal when one channel's SSE is not monotone in the parameter (the
     steering with the rear grip: docs/diagnosis.md); the residual vector keeps the sign of
     each sample's change, so this step points at the side the measured lap lies on."""
+    return gn_point(effect, pts, scale, radius)[0]
+
+
+def gn_point(effect: Effect, pts: list[Point], scale: np.ndarray,
+             radius: float) -> tuple[np.ndarray, float]:
+    """(u of :func:`gn_start`, the SSE drop its linear model predicts there)."""
     p0 = pts[0]
     others = pts[1:]
     if not others:
-        return p0.u
+        return p0.u, 0.0
     dU = np.array([(p.u - p0.u) / scale for p in others])
     dR = np.array([p.r - p0.r for p in others])
     Jt, *_ = np.linalg.lstsq(dU, dR, rcond=None)
-    du, _ = gn_step(Jt.T, p0.r, radius)
-    return u_clip(effect, p0.u + du * scale)
+    du, drop = gn_step(Jt.T, p0.r, radius)
+    return u_clip(effect, p0.u + du * scale), drop
 
 
 def probe_points(base: Baseline, effect: Effect, u0, car_fixed, p0=None,
