@@ -4,23 +4,18 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lmp2drake.core import config
-from lmp2drake.vehicle.aero import (
-    AeroParams,
-    aero_coefficients,
-    aero_loads,
-    aero_maps,
-    aero_wrench,
-    pitch_deg_from_pitch_y,
-    relative_air_velocity,
-)
 from lmp2drake.core.errors import InputError
 from lmp2drake.core.units import KGF_N  # downforce quoted in kg, as section 2.2 does
 from lmp2drake.cli import add_json_flag, add_set_flag, emit, number, output_dir
-from lmp2drake.vehicle.model import VehicleModel
-from lmp2drake.vehicle.params import CarParams, load_car
 from lmp2drake.core import atomic
+
+# The vehicle modules (pydrake, numba) are imported inside the functions, so --help is fast.
+if TYPE_CHECKING:
+    from lmp2drake.vehicle.aero import AeroParams
+    from lmp2drake.vehicle.params import CarParams
 
 PITCH_LIMIT_DEG = 15.0  # beyond this the map (fitted over -5..3 deg) has no meaning at all
 
@@ -39,11 +34,16 @@ def static_pitch_deg(car: CarParams) -> float:
     """The car's static pitch alpha_p (deg, nose up +): both tyres on the road under the static
     loads, no aero load (:meth:`lmp2drake.vehicle.model.VehicleModel.static_pose`, as the lap
     starts)."""
+    from lmp2drake.vehicle.aero import pitch_deg_from_pitch_y
+    from lmp2drake.vehicle.model import VehicleModel
+
     _, theta = VehicleModel.build(car).static_pose()
     return pitch_deg_from_pitch_y(theta)
 
 
 def _params(args: argparse.Namespace, car: CarParams) -> AeroParams:
+    from lmp2drake.vehicle.aero import AeroParams
+
     params = config.load(AeroParams, args.params) if args.params else car.aero
     if args.overrides:
         params = config.apply_overrides(params, args.overrides)
@@ -54,6 +54,9 @@ def _params(args: argparse.Namespace, car: CarParams) -> AeroParams:
 def aero_report(params: AeroParams, speed_kph: float, pitch_deg: float, wind_kph: float = 0.0,
                 wind_from_deg: float = 0.0) -> dict:
     """Aero loads for a car heading along +x at ``speed_kph``; the wind angle is from the heading."""
+    from lmp2drake.vehicle.aero import (aero_coefficients, aero_loads, aero_wrench,
+                                        relative_air_velocity)
+
     _finite("--speed-kph", speed_kph, 0.0, 1000.0)
     _finite("--pitch-deg", pitch_deg, -PITCH_LIMIT_DEG, PITCH_LIMIT_DEG)
     _finite("--wind-kph", wind_kph, 0.0, 500.0)
@@ -86,6 +89,8 @@ def plot_aero_maps(out_dir: Path) -> list[str]:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from lmp2drake.vehicle.aero import aero_maps
+
     out_dir.mkdir(parents=True, exist_ok=True)
     maps = aero_maps(np.linspace(-5.0, 3.0, 161))
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
@@ -108,6 +113,8 @@ def plot_aero_maps(out_dir: Path) -> list[str]:
 
 
 def _report(args: argparse.Namespace) -> int:
+    from lmp2drake.vehicle.params import load_car
+
     car = load_car(args.car)
     pitch_deg = static_pitch_deg(car) if args.pitch_deg is None else args.pitch_deg
     result = aero_report(_params(args, car), args.speed_kph, pitch_deg, args.wind_kph,

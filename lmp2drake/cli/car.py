@@ -11,12 +11,9 @@ from pathlib import Path
 
 from lmp2drake.cli import add_json_flag, add_set_flag, emit, one_line_name, output_file, wrote
 from lmp2drake.core.errors import InputError
-from lmp2drake.vehicle.car_file import car_schema, car_template, hardpoint_files
-from lmp2drake.vehicle.model import VehicleModel
-from lmp2drake.vehicle.params import load_car
-from lmp2drake.vehicle.plant import load_sdf_file
-from lmp2drake.vehicle.rig import car_report
 from lmp2drake.core import atomic
+
+# The vehicle modules (pydrake, numba, scipy) are imported inside the handlers, so --help is fast.
 
 
 def register(subparsers) -> None:
@@ -52,11 +49,18 @@ def register(subparsers) -> None:
 
 
 def _report(args) -> int:
+    from lmp2drake.vehicle.model import VehicleModel
+    from lmp2drake.vehicle.params import load_car
+    from lmp2drake.vehicle.rig import car_report
+
     emit(car_report(VehicleModel.build(load_car(args.car, args.overrides))), args.json, _text)
     return 0
 
 
 def _new(args) -> int:
+    from lmp2drake.vehicle.car_file import car_template, hardpoint_files
+    from lmp2drake.vehicle.params import load_car
+
     out = Path(args.out)
     if out.suffix.lower() not in (".yaml", ".yml"):
         raise InputError(f"--out {out}: expected a .yaml file name, found {out.suffix or 'no suffix'!r}")
@@ -78,6 +82,8 @@ def _new(args) -> int:
 
 
 def _schema(args) -> int:
+    from lmp2drake.vehicle.car_file import car_schema
+
     text = json.dumps(car_schema(), indent=2) + "\n"
     if args.out is None:
         sys.stdout.write(text)
@@ -109,6 +115,9 @@ def _text(r: dict) -> str:
 
 
 def _sdf(args) -> int:
+    from lmp2drake.vehicle.model import VehicleModel
+    from lmp2drake.vehicle.params import load_car
+
     sdf = VehicleModel.build(load_car(args.car, args.overrides)).sdf()
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     atomic.write_text(args.out, sdf)
@@ -117,6 +126,8 @@ def _sdf(args) -> int:
 
 
 def _check_sdf(args) -> int:
+    from lmp2drake.vehicle.plant import load_sdf_file
+
     plant = load_sdf_file(args.path)
     print(f"{args.path}: ok ({plant.num_bodies()} bodies, {plant.num_positions()} positions)")
     return 0

@@ -10,16 +10,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from lmp2drake.analysis.logs.channels import parse_mapping
-from lmp2drake.analysis.logs.read import read_measured
 from lmp2drake.cli import add_json_flag, emit, output_dir
 from lmp2drake.cli.correlate import MAP_ITEM
 from lmp2drake.core.errors import InputError
-from lmp2drake.lap.log import read_log
-from lmp2drake.lap.metrics import time_delta
-from lmp2drake.lap.plots import plot_compare
+
+# The log and plot modules (pandas, matplotlib, pydrake) are imported inside the handlers, so
+# --help is fast.
 
 
 def register(subparsers) -> None:
@@ -35,6 +31,9 @@ def register(subparsers) -> None:
 
 def load_run_or_log(path: str | Path, mapping: dict | None = None):
     """A simulate folder's log, or a measured/simulated log file (DataFrame, SI channels)."""
+    from lmp2drake.analysis.logs.read import read_measured
+    from lmp2drake.lap.log import read_log
+
     p = Path(path)
     if p.is_dir():
         if not (p / "log.parquet").exists():
@@ -57,6 +56,12 @@ def _labels(paths: list[str]) -> list[str]:
 
 
 def _compare(args) -> int:
+    import numpy as np
+
+    from lmp2drake.analysis.logs.channels import parse_mapping
+    from lmp2drake.lap.metrics import time_delta
+    from lmp2drake.lap.plots import plot_compare
+
     if len(args.inputs) < 2:
         raise InputError(f"compare: RUN_OR_LOG: expected at least 2, found {len(args.inputs)}")
     mapping = parse_mapping(args.map)

@@ -5,10 +5,6 @@ import json
 import math
 from pathlib import Path
 
-from lmp2drake.analysis.logs.channels import FAMILY, parse_mapping
-from lmp2drake.analysis.logs.distance import check_circuit, ensure_distance
-from lmp2drake.analysis.logs.laps import select_lap
-from lmp2drake.analysis.logs.read import read_measured
 from lmp2drake.cli import (add_json_flag, add_set_flag, checked, emit, output_dir,
                            wrote_folder)
 from lmp2drake.core.config import parse_override
@@ -61,11 +57,22 @@ def parse_lap(text: str | None):
     return number
 
 
-MAP_ITEM = checked(lambda text: parse_mapping([text]))
+def _parse_mapping(items):
+    from lmp2drake.analysis.logs.channels import parse_mapping   # pandas: only once a --map is given
+
+    return parse_mapping(items)
+
+
+MAP_ITEM = checked(lambda text: _parse_mapping([text]))
 
 
 def load_measured(args, track):
     """Read ``args.measured`` (any format), check its circuit, take ``--lap``, give it a distance."""
+    from lmp2drake.analysis.logs.channels import FAMILY, parse_mapping
+    from lmp2drake.analysis.logs.distance import check_circuit, ensure_distance
+    from lmp2drake.analysis.logs.laps import select_lap
+    from lmp2drake.analysis.logs.read import read_measured
+
     m = read_measured(args.measured, parse_mapping(args.map))
     note = check_circuit(m, track)
     if args.lap is not None:

@@ -5,16 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lmp2drake.analysis.logger_model import export_log, logger_params, motec_metadata
-from lmp2drake.analysis.logs.channels import parse_mapping
-from lmp2drake.analysis.logs.motec import write_motec_csv
-from lmp2drake.analysis.logs.read import log_info, read_measured
-from lmp2drake.analysis.logs.vbo import write_vbo_log
 from lmp2drake.cli import SEED, add_json_flag, add_set_flag, checked, emit, number, output_file
 from lmp2drake.cli.correlate import MAP_ITEM, parse_gate
 from lmp2drake.core.errors import InputError
-from lmp2drake.lap.log import read_log
-from lmp2drake.track.files import load_track
+
+# The log and track modules (pandas, scipy, pydrake) are imported inside the handlers, so --help
+# is fast.
 
 
 def register(subparsers) -> None:
@@ -73,6 +69,10 @@ def _check_summary_pair(src: Path, attrs: dict) -> None:
 
 
 def _info(args) -> int:
+    from lmp2drake.analysis.logs.channels import parse_mapping
+    from lmp2drake.analysis.logs.read import log_info, read_measured
+    from lmp2drake.track.files import load_track
+
     df = read_measured(args.log, parse_mapping(args.map))
     track = load_track(args.track) if args.track else None
     emit(log_info(df, gate=parse_gate(args.gate), track=track), args.json, _text)
@@ -80,6 +80,11 @@ def _info(args) -> int:
 
 
 def _export(args) -> int:
+    from lmp2drake.analysis.logger_model import export_log, logger_params, motec_metadata
+    from lmp2drake.analysis.logs.motec import write_motec_csv
+    from lmp2drake.analysis.logs.vbo import write_vbo_log
+    from lmp2drake.lap.log import read_log
+
     src = Path(args.simlog)
     if not src.exists():
         raise InputError(f"{src}: cannot read file (no such file)")

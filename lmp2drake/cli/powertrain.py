@@ -3,23 +3,20 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lmp2drake.core import config
-from lmp2drake.vehicle.powertrain import (
-    RPM_PER_RADPS,
-    PowertrainParams,
-    engine_torque,
-    full_throttle_torque,
-    gear_speed_at_limit_kph,
-    overall_ratio,
-    peak_tractive_force,
-    road_speed_kph,
-)
 from lmp2drake.cli import add_json_flag, add_set_flag, emit, output_dir
 from lmp2drake.core import atomic
 
+# The vehicle modules (pydrake, numba) are imported inside the functions, so --help is fast.
+if TYPE_CHECKING:
+    from lmp2drake.vehicle.powertrain import PowertrainParams
+
 
 def _params(args: argparse.Namespace) -> PowertrainParams:
+    from lmp2drake.vehicle.powertrain import PowertrainParams
+
     params = config.load(PowertrainParams, args.params) if args.params else PowertrainParams()
     if args.overrides:
         params = config.apply_overrides(params, args.overrides)
@@ -29,6 +26,10 @@ def _params(args: argparse.Namespace) -> PowertrainParams:
 
 def powertrain_report(params: PowertrainParams) -> dict:
     """Engine curve (idle to rev limit) and per-gear speed at the limit and peak tractive force."""
+    from lmp2drake.vehicle.powertrain import (RPM_PER_RADPS, engine_torque, full_throttle_torque,
+                                              gear_speed_at_limit_kph, overall_ratio,
+                                              peak_tractive_force, road_speed_kph)
+
     points = [rpm for rpm in params.torque_curve_rpm if params.idle_rpm <= rpm <= params.rev_limit_rpm]
     curve = [{"rpm": rpm, "curve_Nm": full_throttle_torque(params, rpm),
               "torque_Nm": engine_torque(params, rpm, 1.0),
@@ -93,6 +94,8 @@ def plot_powertrain(params: PowertrainParams, out_dir: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
+
+    from lmp2drake.vehicle.powertrain import RPM_PER_RADPS, engine_torque, overall_ratio
 
     out_dir.mkdir(parents=True, exist_ok=True)
     rpm = np.linspace(params.idle_rpm, params.rev_limit_rpm + 200.0, 400)

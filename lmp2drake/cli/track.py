@@ -4,24 +4,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
-from lmp2drake.analysis.logs.aim import is_aim
-from lmp2drake.analysis.logs.channels import decode_text, parse_mapping
-from lmp2drake.analysis.logs.curvature import curvature_check
-from lmp2drake.analysis.logs.gps import gps_distance
-from lmp2drake.analysis.logs.laps import find_laps, select_lap
-from lmp2drake.analysis.logs.motec import is_motec
-from lmp2drake.analysis.logs.racechrono import is_racechrono
-from lmp2drake.analysis.logs.read import read_measured
-from lmp2drake.analysis.logs.trace import average_lap_traces, trace_from_log
-from lmp2drake.analysis.logs.trackaddict import is_trackaddict
 from lmp2drake.core.errors import InputError
 from lmp2drake.cli import add_json_flag, checked, emit, one_line_name, number, output_file
 from lmp2drake.cli.correlate import MAP_ITEM, parse_gate, parse_lap
-from lmp2drake.track.build import build_track
-from lmp2drake.track.files import load_track, write_track
-from lmp2drake.track.readers import read_trace
 from lmp2drake.core import atomic
 
 # Subsystem modules are imported inside the handlers: `lmp2drake --help` imports every CLI
@@ -71,6 +56,12 @@ def register(subparsers) -> None:
 
 
 def _is_log(path: Path) -> bool:
+    from lmp2drake.analysis.logs.aim import is_aim
+    from lmp2drake.analysis.logs.channels import decode_text
+    from lmp2drake.analysis.logs.motec import is_motec
+    from lmp2drake.analysis.logs.racechrono import is_racechrono
+    from lmp2drake.analysis.logs.trackaddict import is_trackaddict
+
     if path.suffix.lower() == ".vbo":
         return True
     if path.suffix.lower() == ".csv" and path.exists():
@@ -81,6 +72,8 @@ def _is_log(path: Path) -> bool:
 
 def _gps_length(df) -> float:
     """Length (m) of a lap along its GPS fixes."""
+    from lmp2drake.analysis.logs.gps import gps_distance
+
     if "gps_lat_deg" not in df:
         return float("nan")
     return float(gps_distance(df["gps_lat_deg"], df["gps_lon_deg"])[-1])
@@ -106,6 +99,8 @@ def _lap_spec(text: str):
 
 def _lap_list(df, spec: str, gate) -> list[int] | None:
     """The laps of ``--lap N,M,...`` or ``--lap all-flying``; None for one lap (N or fastest)."""
+    from lmp2drake.analysis.logs.laps import find_laps
+
     spec = str(spec).strip()
     if spec == "all-flying":
         laps, how = find_laps(df, gate=gate)
@@ -126,6 +121,17 @@ def _lap_list(df, spec: str, gate) -> list[int] | None:
 
 
 def _build(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from lmp2drake.analysis.logs.channels import parse_mapping
+    from lmp2drake.analysis.logs.curvature import curvature_check
+    from lmp2drake.analysis.logs.laps import select_lap
+    from lmp2drake.analysis.logs.read import read_measured
+    from lmp2drake.analysis.logs.trace import average_lap_traces, trace_from_log
+    from lmp2drake.track.build import build_track
+    from lmp2drake.track.files import write_track
+    from lmp2drake.track.readers import read_trace
+
     lap_info = {}
     df = None
     if _is_log(Path(args.input)):
@@ -168,6 +174,8 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
+    from lmp2drake.track.files import load_track
+
     info = load_track(args.track).info()
     if args.json:
         emit(info, True)
@@ -195,6 +203,10 @@ def _plot(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
+
+    from lmp2drake.track.files import load_track
+
     t = load_track(args.track)
     out = Path(args.out or f"out/{t.name or 'track'}.png")
     out.parent.mkdir(parents=True, exist_ok=True)
