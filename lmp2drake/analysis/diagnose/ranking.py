@@ -354,6 +354,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                     say("accepted the pair " + " + ".join(m["name"] for m in members)
                         + f" (p = {pair['record']['p_step']:.2g})")
                     winners.extend(members)
+                    tried += members    # listed among the causes even if the check removes one
                     pt = pair["point"]
                     sse_prev, k_prev = pt.sse, k_prev + pair["record"]["k"]
                     car, sensor = (dict(x) for x in pair["overrides"])
@@ -363,7 +364,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                                                  k_prev, n_eff, say, tol, check_newest=True)
                     if gone:
                         car, sensor, (al, log, sse_prev), k_prev = state
-                        winners = [w for w in winners if w not in gone]
+                        winners = [w for w in winners if not _among(w, gone)]
                         pair["record"]["removed_by_backward_check"] = [w["name"] for w in gone]
                     J_held = None
                     held = Held(car, sensor, al, log, tuple(w["name"] for w in winners))
@@ -401,7 +402,7 @@ def forward_select(base: Baseline, sse0: float, n_eff: int, progress=None,
                                          n_eff, say, tol)
             if gone:
                 car, sensor, (al, log, sse_prev), k_prev = state
-                winners = [w for w in winners if w not in gone]
+                winners = [w for w in winners if not _among(w, gone)]
                 J_held = None
         held = Held(car, sensor, al, log, tuple(w["name"] for w in winners))
     if len(winners) > 1 and DRIVER_NUISANCE.name not in held.names:
@@ -435,8 +436,7 @@ def swap_check(base: Baseline, winners: list[dict], tried: list[dict], held: Hel
     log = [] if log is None else log
     current = None      # the winners refitted together as they are (computed when needed)
     for w in list(winners):
-        if w["effect"].target != "car" or w.get("pair_with") \
-                or not any(w is x for x in winners):
+        if w["effect"].target != "car" or w.get("pair_with") or not _among(w, winners):
             continue
         names = {x["name"] for x in winners}
         w_drop = w["sse_prev"] - w["sse"]
@@ -528,6 +528,11 @@ def pair_step(base: Baseline, scr: list[dict], fits: list[dict], held: Held, sse
     return {"record": record, "point": pt, "overrides": pr["overrides"], "members": members}
 
 
+def _among(f: dict, fits: list[dict]) -> bool:
+    """``f`` is one of ``fits`` (by identity: two fits of a cause may compare equal)."""
+    return any(f is x for x in fits)
+
+
 def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict, now: tuple,
                    k_now: int, n_eff: int, progress=None, tolerance: dict | None = None,
                    check_newest: bool = False):
@@ -548,9 +553,9 @@ def backward_check(base: Baseline, winners: list[dict], car: dict, sensor: dict,
     gone = []
     al, log, sse = now
     for w in list(winners if check_newest else winners[:-1]):
-        if w in gone:
+        if _among(w, gone):
             continue
-        rest = [x for x in winners if x is not w and x not in gone]
+        rest = [x for x in winners if x is not w and not _among(x, gone)]
         k = len(w["effect"].fitted)
         rel = relevance(w["effect"], w["theta"], tolerance)
         jm = JointModel([x["effect"] for x in rest])

@@ -227,19 +227,26 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
                 us.append(ug)
         if us:
             todo.append((r, e, us))
+            r["two_sided_1d"] = len(e.fitted) == 1
     if not todo:
         return
-    prefetch(base, [dict(held.car) | theta_of(e, u) for _, e, us in todo for u in us])
-    for r, e, us in todo:
-        say(f"screening {e.name}: {len(us)} more probe(s) inside the first ones")
-        pts = list(r["points"]) + [car_point(base, e, u, held.car, held.sensor) for u in us]
+    for r, e in _simulate_more(base, held, todo, say, "more probe(s) inside the first ones"):
         r["theta"], r["predicted_sse_drop"], r["quadratic_drop"], r["seen_drop"] = _predict(
-            e, pts, pts[0].u)
-        r["points"] = pts
+            e, r["points"], r["points"][0].u)
         r["verified"] = True
     _scan_narrow_valleys(base, held, [r for r, e, us in todo
-                                      if len(e.fitted) == 1 and len(us) and r["seen_drop"] > 0.0
-                                      and len(r["points"]) > 2 + len(us)], say)
+                                      if r.get("two_sided_1d") and r["seen_drop"] > 0.0], say)
+
+
+def _simulate_more(base: Baseline, held: Held, todo: list, say, what: str):
+    """Simulate each ``(row, effect, [u, ...])`` of ``todo`` on top of the held causes (all at
+    once on the worker pool) and add the points to the row; yields (row, effect)."""
+    prefetch(base, [dict(held.car) | theta_of(e, u) for _, e, us in todo for u in us])
+    for r, e, us in todo:
+        say(f"screening {e.name}: {len(us)} {what}")
+        r["points"] = list(r["points"]) + [car_point(base, e, u, held.car, held.sensor)
+                                           for u in us]
+        yield r, e
 
 
 #: A (docs/assumptions.d/diagnosis.md): offsets (fractions of the parameter's range) of the
@@ -267,15 +274,12 @@ def _scan_narrow_valleys(base: Baseline, held: Held, rows: list[dict], say) -> N
             todo.append((r, e, us))
     if not todo:
         return
-    prefetch(base, [dict(held.car) | theta_of(e, u) for _, e, us in todo for u in us])
-    for r, e, us in todo:
-        say(f"screening {e.name}: a local scan of {len(us)} points about its best probe")
-        pts = list(r["points"]) + [car_point(base, e, u, held.car, held.sensor) for u in us]
+    for r, e in _simulate_more(base, held, todo, say, "points of a local scan about its best probe"):
+        pts = r["points"]
         # a quadratic through a valley this narrow extrapolates wildly (the hand-made lap of
         # tests/analysis/test_diagnose_valleys.py put it at the range end): the best point is
         # the first magnitude, and the drop seen there the prediction
         bestp = min(pts, key=lambda p: p.sse)
         r["theta"] = theta_of(e, bestp.u)
         r["seen_drop"] = r["predicted_sse_drop"] = pts[0].sse - bestp.sse
-        r["points"] = pts
         r["scanned"] = True
