@@ -207,6 +207,24 @@ def test_a_calm_days_wind_is_not_a_cause():
     assert rel[1.9] == pytest.approx(0.04) and rel[6.9] == pytest.approx(0.54)
 
 
+def test_a_brake_torque_within_the_pads_spread_is_not_a_cause():
+    """Pads' friction moves with temperature by several per cent; 2 % of the torque is a model
+    tolerance. The session-11 slow test's stand-in, torque 0.9879 / balance 0.6965 beside
+    engine x1.081 + 30.9 kg, lies within it (relevance 0, was 0.0202 over the 2 % floor);
+    draw 10's brakes x0.81 lies 0.17 beyond it (0.283 of the 0.6 range); 0.96 is 0.02 beyond,
+    0.033 of the range, named. The balance has no tolerance: 0.64 is 0.2 of its 0.3 range."""
+    brakes = get_effect("brakes")
+    tol = nuisance_tolerance(SimpleNamespace(car="lmp2-3sds", overrides={}))
+
+    def rel(t, b=0.70):
+        return relevance(brakes, {"brakes.torque_scale": t, "brakes.front_balance": b}, tol)
+
+    assert rel(0.9879, 0.6965) == pytest.approx(0.0035 / 0.3) and rel(0.9879, 0.6965) < MIN_RELEVANT_FRACTION
+    assert rel(0.81) == pytest.approx(0.17 / 0.6)
+    assert rel(0.96) == pytest.approx(0.02 / 0.6) and rel(0.96) >= MIN_RELEVANT_FRACTION
+    assert rel(1.0, 0.64) == pytest.approx(0.2)
+
+
 def test_a_screened_cause_that_could_be_significant_alone_is_fitted(monkeypatch):
     """Session 9's draw 6 case 03 (rear grip x0.949): the screening predicted 4770 for
     tyre_longitudinal, 2318, 1846 and 564 for tyre_balance, 81 for the odometer. 20 % of the
