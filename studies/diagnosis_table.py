@@ -46,6 +46,7 @@ HELD_OUT_SEED_7 = 24_1231  # session 10: an eighth, after the pair search (draw 
 HELD_OUT_SEED_8 = 25_0101  # session 10: a ninth, at draw 8's code (only the pair record's passed/taken fields added): the repeat
 HELD_OUT_SEED_9 = 25_0102  # session 11: a tenth, after the Gauss-Newton start and local scan in screening and the swap check (draws 7-9 drove them)
 HELD_OUT_SEED_10 = 25_0103  # session 11: an eleventh, at draw 10's code: the repeat
+HELD_OUT_SEED_11 = 25_0104  # session 11: a twelfth, at the final code (the brake-torque tolerance added after draws 10-11)
 N_DEFAULT = 20
 OUT_DEFAULT = ROOT / "studies" / "results" / "diagnosis_table"
 MAGNITUDE_TOL = 0.25    # of the deviation from nominal (the in-model tests' criterion)
