@@ -434,7 +434,7 @@ def swap_check(base: Baseline, winners: list[dict], tried: list[dict], held: Hel
     record per check (``winner``, ``rival``, the two SSEs and AICs, ``swapped``)."""
     say = progress or (lambda msg: None)
     log = [] if log is None else log
-    current = None      # the winners refitted together as they are (computed when needed)
+    refitted = False    # the winners refitted together as they are (once, when first needed)
     for w in list(winners):
         if w["effect"].target != "car" or w.get("pair_with") or not _among(w, winners):
             continue
@@ -452,7 +452,7 @@ def swap_check(base: Baseline, winners: list[dict], tried: list[dict], held: Hel
         say(f"swap check: {r['name']} in place of {w['name']}")
         pt, _ = joint_fit(base, jm, jm.u_of([x["theta"] for x in rest] + [r["theta"]]))
         k_new = k_now - len(w["effect"].fitted) + len(r["effect"].fitted)
-        if current is None:
+        if not refitted:
             jc = JointModel([x["effect"] for x in winners])
             cur_pt, _ = joint_fit(base, jc, jc.u_of([x["theta"] for x in winners]))
             if cur_pt.sse < sse_now:
@@ -460,7 +460,7 @@ def swap_check(base: Baseline, winners: list[dict], tried: list[dict], held: Hel
                 car, sensor = jc.overrides(cur_pt.u)
                 held = Held(car, sensor, cur_pt.al, cur_pt.log, held.names)
                 sse_now = cur_pt.sse
-            current = True
+            refitted = True
         thetas = jm.thetas(pt.u)
         rel = relevance(r["effect"], thetas[-1], tolerance)
         a_new, a_now = aic(pt.sse, k_new, n_eff), aic(sse_now, k_now, n_eff)

@@ -211,7 +211,7 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
         # verified every cause here and got drag x0.96-0.99 accepted beside right single causes)
         return
     floor = max(VERIFY_SHARE * best, needed)
-    todo = []
+    todo, two_sided_1d = [], []
     for r in rows:
         if r.get("seen_drop") is None or r["seen_drop"] > 0.0:
             continue
@@ -227,15 +227,15 @@ def _verify_between_probes(base: Baseline, held: Held, rows: list[dict], say) ->
                 us.append(ug)
         if us:
             todo.append((r, e, us))
-            r["two_sided_1d"] = len(e.fitted) == 1
+            if len(e.fitted) == 1:
+                two_sided_1d.append(r)
     if not todo:
         return
     for r, e in _simulate_more(base, held, todo, say, "more probe(s) inside the first ones"):
         r["theta"], r["predicted_sse_drop"], r["quadratic_drop"], r["seen_drop"] = _predict(
             e, r["points"], r["points"][0].u)
         r["verified"] = True
-    _scan_narrow_valleys(base, held, [r for r, e, us in todo
-                                      if r.get("two_sided_1d") and r["seen_drop"] > 0.0], say)
+    _scan_narrow_valleys(base, held, [r for r in two_sided_1d if r["seen_drop"] > 0.0], say)
 
 
 def _simulate_more(base: Baseline, held: Held, todo: list, say, what: str):
